@@ -1,0 +1,100 @@
+"""Flight-core benchmark: the fleet loop against bare JSBSim, measured side by side.
+
+(a) bare JSBSim: 16 ew_uav + 16 strike_uav, trimmed, fixed controls, stepped in blocks of
+    one guidance period (the same dt and block length as the fleet loop);
+(b) the fleet loop (:func:`uavsim.runner.run_scenario`) flying the same 32 aircraft on
+    routes with full guidance (outer loops at 20 Hz), no telemetry.
+
+Prints JSBSim steps/s for both, the ratio b/a (goal >= 0.85), the real-time factor of
+(b) for 32 aircraft on one core (goal >= 25x) and peak RSS. Run::
+
+    python bench/flight.py [--sim-s 120] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import time
+from pathlib import Path
+
+from uavsim.airframe import Airframe
+from uavsim.runner import run_scenario
+from uavsim.scenario import parse_scenario
+from uavsim.state import Commands
+
+N_PER_TYPE = 16
+SPEED_MPS = 40.0
+
+
+def scenario_raw(sim_s: float) -> dict:
+    """32 aircraft on parallel racetracks 300 m apart, 2000 m up (same for (a) and (b))."""
+    aircraft = []
+    for i in range(2 * N_PER_TYPE):
+        typ = "ew_uav" if i < N_PER_TYPE else "strike_uav"
+        y = 300.0 * i
+        aircraft.append({"type": typ, "position_enu_m": [0.0, y, 2000.0], "heading_deg": 0.0,
+                         "speed_mps": SPEED_MPS, "route": "track", "route_offset_enu_m": [0.0, y, 0.0]})
+    return {"name": "bench32", "duration_s": sim_s, "seed": 1,
+            "origin": {"lat_deg": 40.1, "lon_deg": 98.4},
+            "routes": {"track": {"speed_mps": SPEED_MPS, "loop": True,
+                                 "waypoints_enu_m": [[500.0, 0.0, 2000.0], [8000.0, 0.0, 2000.0],
+                                                     [8000.0, 150.0, 2050.0], [500.0, 150.0, 2050.0]]}},
+            "aircraft": aircraft}
+
+
+def bare(sc, sim_s: float) -> float:
+    """JSBSim steps/s for the scenario's aircraft with fixed controls (no guidance)."""
+    afs = []
+    for spec in sc.aircraft:
+        af = Airframe(spec.type, sc.origin, dt_s=sc.dt_s)
+        af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
+        af.set_commands(Commands(1.0, 0.0, af.trim_throttle))
+        afs.append(af._fdm)  # the bare FDM: what JSBSim alone costs
+    n_block = sc.steps_per_guidance
+    n_ticks = int(round(sim_s * sc.guidance_hz))
+    t0 = time.perf_counter()
+    for _ in range(n_ticks):
+        for fdm in afs:
+            run = fdm.run
+            for _ in range(n_block):
+                run()
+    wall = time.perf_counter() - t0
+    return len(afs) * n_ticks * n_block / wall
+
+
+def fleet(sc, sim_s: float) -> tuple[float, float, dict]:
+    """(steps/s, wall [s] of the flying part, summary) for the full fleet loop."""
+    summary = run_scenario(sc)
+    wall = summary["wall_time_s"] - summary["setup_wall_s"]  # flying only, as in (a)
+    steps = len(sc.aircraft) * round(summary["sim_time_s"] / sc.dt_s)
+    return steps / wall, wall, summary
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim-s", type=float, default=120.0, help="sim seconds per measurement")
+    ap.add_argument("--repeat", type=int, default=3, help="alternating repeats (best of)")
+    args = ap.parse_args()
+    sc = parse_scenario(scenario_raw(args.sim_s), Path("bench32.toml"))
+    best_a = best_b = 0.0
+    rtf = 0.0
+    for _ in range(args.repeat):
+        a = bare(sc, args.sim_s)
+        b, wall_b, summary = fleet(sc, args.sim_s)
+        best_a, best_b = max(best_a, a), max(best_b, b)
+        rtf = max(rtf, summary["sim_time_s"] / wall_b)
+        crashed = [u["id"] for u in summary["uavs"] if u["status"] != "ok"]
+        print(f"  run: bare {a:,.0f} steps/s   fleet {b:,.0f} steps/s   ratio {b / a:.3f}   "
+              f"RTF {summary['sim_time_s'] / wall_b:.1f}x   crashed {crashed or 'none'}")
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"32 aircraft, dt {sc.dt_s:.5f} s, guidance {sc.guidance_hz:.0f} Hz, {args.sim_s:.0f} s sim, best of {args.repeat}")
+    print(f"(a) bare JSBSim      : {best_a:12,.0f} steps/s")
+    print(f"(b) fleet + guidance : {best_b:12,.0f} steps/s  (flying only; trim excluded as in (a))")
+    print(f"ratio b/a            : {best_b / best_a:12.3f}   (goal >= 0.85)")
+    print(f"real-time factor (b) : {rtf:12.1f} x (32 aircraft, one core; goal >= 25x)")
+    print(f"peak RSS             : {rss_mb:12.1f} MB")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,219 @@
+"""One scenario run, end to end: load, fly, log, summarise.
+
+:func:`run_scenario` is what ``uavsim run`` and every batch case call. It writes
+``OUT/summary.json`` and ``OUT/run.mcap`` (when ``out_dir`` is given) and returns the
+summary dict. Sim time is the clock; wall time is used only for pacing (``realtime``)
+and for the ``wall_time_s`` / ``realtime_factor`` fields.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from uavsim.fleet import Fleet, RouteController, uav_summary
+from uavsim.scenario import Scenario, load_scenario
+from uavsim.state import Commands
+
+#: Summary fields that depend on the machine, not on the scenario and seed.
+WALL_TIME_FIELDS = ("wall_time_s", "setup_wall_s", "realtime_factor")
+
+
+class _Progress:
+    """Progress on stderr: a rich bar on a terminal, a plain line every 10 % otherwise."""
+
+    def __init__(self, total_s: float, label: str, enabled: bool):
+        self.total = total_s
+        self.enabled = enabled
+        self.next_pct = 10
+        self._bar = None
+        if enabled and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self._bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                                 TextColumn("{task.fields[sim]}"), TimeElapsedColumn(),
+                                 console=Console(stderr=True), transient=False)
+            self._task = self._bar.add_task(label, total=total_s, sim="")
+            self._bar.start()
+        elif enabled:
+            print(f"uavsim: running {label} ({total_s:.0f} s of sim)", file=sys.stderr, flush=True)
+
+    def update(self, t_s: float, alive: int, n: int) -> None:
+        if not self.enabled:
+            return
+        if self._bar is not None:
+            self._bar.update(self._task, completed=t_s, sim=f"t={t_s:7.1f} s  {alive}/{n} flying")
+            return
+        pct = 100.0 * t_s / self.total
+        if pct >= self.next_pct:
+            print(f"uavsim: {min(pct, 100):5.1f} %  t={t_s:.0f} s  {alive}/{n} flying",
+                  file=sys.stderr, flush=True)
+            self.next_pct += 10
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.stop()
+            self._bar = None
+
+
+def _make_telemetry(sc: Scenario, out_dir: Path | None, gcs_url: str | None, **kw: Any):
+    """The MCAP/MAVLink sink for this run, or None when no output is asked for."""
+    if out_dir is None and gcs_url is None:
+        return None
+    from uavsim.telemetry import Telemetry
+
+    uavs = [(a.id, a.type) for a in sc.aircraft]
+    return Telemetry(out_dir, sc.origin, uavs, gcs_url=gcs_url, **kw)
+
+
+def world_description(sc: Scenario, fleet: Fleet) -> dict[str, Any]:
+    """The plain-data world (threats, targets, routes, bases) for telemetry and plots."""
+    routes = {str(uid): m.tracker.waypoints.tolist() for uid, m in fleet.members.items()
+              if m.tracker is not None}
+    bases = {str(a.id): a.position_enu_m.tolist() for a in sc.aircraft}
+    return {"name": sc.name,
+            "origin": {"lat_deg": sc.origin.lat_deg, "lon_deg": sc.origin.lon_deg, "h_m": sc.origin.h_m},
+            "threats": [], "targets": [], "routes": routes, "bases": bases}
+
+
+def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
+                 out_dir: str | Path | None = None, overrides: dict[str, Any] | None = None,
+                 progress: bool = False, gcs_url: str | None = None, realtime: float | None = None,
+                 telemetry_options: dict[str, Any] | None = None,
+                 on_tick: Callable[[float, Fleet], None] | None = None) -> dict[str, Any]:
+    """Fly a scenario to its end and return its summary.
+
+    Parameters
+    ----------
+    scenario : path or Scenario
+        Scenario file (or an already loaded scenario).
+    seed : int, optional
+        Seed of the run's one ``numpy.random.Generator``; default: the scenario's ``seed``.
+    out_dir : path, optional
+        Where ``summary.json`` and ``run.mcap`` go; nothing is written when None.
+    overrides : dict, optional
+        Dotted-key overrides of the scenario file (see :func:`uavsim.scenario.apply_overrides`).
+    progress : bool
+        Show progress on stderr.
+    gcs_url : str, optional
+        MAVLink output, e.g. ``udpout:127.0.0.1:14550``.
+    realtime : float, optional
+        Pace the run at this multiple of wall-clock time (None: as fast as possible).
+    on_tick : callable, optional
+        Called as ``on_tick(t_s, fleet)`` after every guidance tick (tests, benchmarks).
+
+    Returns
+    -------
+    dict
+        The summary (also written to ``out_dir/summary.json``).
+    """
+    sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario, overrides)
+    seed = sc.seed if seed is None else int(seed)
+    if realtime is not None and not (realtime > 0 and math.isfinite(realtime)):
+        from uavsim.errors import UserError
+
+        raise UserError(f"--realtime must be a positive number, got {realtime}")
+    rng = np.random.default_rng(seed)  # the run's one Generator; every random draw comes from it
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+
+    wall0 = time.perf_counter()
+    fleet = Fleet(sc)
+    route_ctl = RouteController(fleet)
+    controllers = [route_ctl]
+    telemetry = _make_telemetry(sc, out, gcs_url, **(telemetry_options or {}))
+    bar = _Progress(sc.duration_s, sc.name, progress)
+    status = "completed"
+    t_run0 = time.perf_counter()
+    events: dict[str, int] = {}
+    try:
+        if telemetry is not None:
+            telemetry.on_start(world_description(sc, fleet))
+        n_ticks = int(math.ceil(sc.duration_s / fleet.guidance_dt_s - 1e-9))
+        dt_g = fleet.guidance_dt_s
+        for k in range(n_ticks):
+            t = k * dt_g
+            states = fleet.states()
+            if telemetry is not None:
+                telemetry.on_tick(t, states)
+                for cmd in telemetry.poll_commands():
+                    _handle_gcs_command(fleet, cmd, telemetry, t, events)
+            cmds: dict[int, Commands] = {}
+            for ctl in controllers:
+                cmds.update(ctl.commands(t, states, dt_g))
+            for uid, st in fleet.step(cmds):
+                m = fleet.members[uid]
+                events[st] = events.get(st, 0) + 1
+                if telemetry is not None:
+                    telemetry.on_event(fleet.t_s, st, f"UAV {uid} {st}: {m.end_reason}", uav_id=uid)
+            if on_tick is not None:
+                on_tick(fleet.t_s, fleet)
+            if realtime is not None:
+                lag = fleet.t_s / realtime - (time.perf_counter() - t_run0)
+                if lag > 0:
+                    time.sleep(lag)
+            if k % 20 == 0:
+                bar.update(fleet.t_s, len(fleet.alive_ids()), len(fleet.members))
+            if not fleet.alive_ids():
+                break
+        bar.update(fleet.t_s, len(fleet.alive_ids()), len(fleet.members))
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    finally:
+        bar.close()
+        if telemetry is not None:
+            telemetry.on_tick(fleet.t_s, fleet.states())
+            telemetry.close()
+        wall = time.perf_counter() - wall0
+        summary = {
+            "scenario": sc.name,
+            "scenario_file": str(sc.path),
+            "seed": seed,
+            "status": status,
+            "sim_time_s": round(fleet.t_s, 6),
+            "wall_time_s": round(wall, 3),
+            "setup_wall_s": round(t_run0 - wall0, 3),
+            "realtime_factor": round(fleet.t_s / wall, 3) if wall > 0 else None,
+            "n_uavs": len(fleet.members),
+            "uavs": [uav_summary(m) for m in fleet.members.values()],
+            "events": dict(sorted(events.items())),
+        }
+        if out is not None:
+            write_json_atomic(out / "summary.json", summary)
+    return summary
+
+
+def _handle_gcs_command(fleet: Fleet, cmd: Any, telemetry: Any, t_s: float, events: dict[str, int]) -> None:
+    """Act on a GCS request; RTL sends that UAV straight home."""
+    m = fleet.members.get(cmd.sysid)
+    if m is None or not m.alive:
+        return
+    if cmd.kind == "rtl":
+        home = m.spec.position_enu_m
+        here = m.state.pos_enu_m
+        from uavsim.guidance import RouteTracker
+
+        speed = m.tracker.v_cmd_mps if m.tracker is not None else m.spec.speed_mps
+        m.tracker = RouteTracker(m.autopilot, np.array([here, home]), speed)
+        events["rtl"] = events.get("rtl", 0) + 1
+        telemetry.on_event(t_s, "rtl", f"UAV {m.id} returning to launch on GCS command", uav_id=m.id)
+        telemetry.set_route(m.id, np.array([here, home]))
+
+
+def write_json_atomic(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON through a temporary file so a crash never leaves half a summary."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=2, sort_keys=False)
+        fh.write("\n")
+    os.replace(tmp, path)
