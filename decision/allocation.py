@@ -1,0 +1,487 @@
+"""Satisficing target allocation (paper section 2.2; Beard, McLain, Goodrich & Anderson 2002).
+
+Single-UAV manager (per UAV ``i`` over the targets ``j`` it may attack):
+
+* raw selectability (benefit) ``s_ij = w_kill * pk_ij * value_j + w_eff * eff_ij``;
+* raw rejectability (cost) ``r_ij = w_len * L_ij / max_j L_ij + w_path * T_ij / max_j T_ij
+  + w_attack * A_ij / max_j A_ij`` -- path length ``L`` [m] and path threat ``T`` (exposure,
+  [m]) from the planner, attack threat ``A`` [0..1]; each term is scaled by the UAV's own
+  largest value so the weights are unit-free;
+* normalised over the UAV's feasible targets: ``S_ij = s_ij / sum_j s_ij``,
+  ``R_ij = r_ij / sum_j r_ij`` (probability-like mass functions as in Beard et al.);
+* satisficing set ``Sigma_i = {j : S_ij >= b * R_ij}`` with boldness ``b``.
+
+Multi-UAV allocator: choose ``x_ij in {0, 1}`` on satisficing, feasible pairs maximising
+``sum u_ij x_ij`` with ``u_ij = S_ij - b R_ij`` (>= 0 on the satisficing set) subject to
+munitions ``sum_j x_ij <= m_i`` and target demand ``sum_i x_ij <= k_j`` (or ``= k_j`` with
+``demand_mode="exact"``). Feasibility folds in UAV-class / target-type compatibility and
+range (route length <= the UAV's range). A UAV with several munitions attacks several
+targets; each pair is costed independently (its own route from the UAV's position).
+
+Exact solvers: this is a bipartite transportation problem, whose constraint matrix is
+totally unimodular, so a vertex LP solution is integral (HiGHS dual simplex via
+``scipy.optimize.linprog``); when every UAV has one munition or every target demands one
+UAV, an expanded ``scipy.optimize.linear_sum_assignment`` is used instead. The
+independent reference :func:`solve_milp` states the 0/1 programme to
+``scipy.optimize.milp`` with explicit integrality. :func:`solve_greedy` is a fast heuristic
+kept for comparison.
+
+The same machinery assigns jammers (class A) to radars: :func:`radar_targets` turns radars
+into targets that only class A may take, and ``pk`` becomes the jamming effectiveness.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import InfeasibleAllocation, InvalidInput, PlanningError
+from .threats import ThreatField
+
+
+@dataclass(frozen=True)
+class UAV:
+    """A UAV as the allocator sees it.
+
+    Attributes
+    ----------
+    id : name; uav_class : ``"A"`` (jammer) or ``"B"`` (striker) or any label.
+    pos_enu_m : (3,) ENU [m]; heading_rad : paper heading [rad].
+    munitions : targets it can attack (jammers: radars it can jam at once).
+    range_m : remaining range (fuel) [m].
+    rcs_m2 : radar cross-section [m^2] used for its path threat.
+    """
+
+    id: str
+    uav_class: str
+    pos_enu_m: Sequence[float]
+    heading_rad: float = 0.0
+    munitions: int = 1
+    range_m: float = math.inf
+    rcs_m2: float = 1.0
+
+
+@dataclass(frozen=True)
+class Target:
+    """A target (or a radar to jam).
+
+    Attributes
+    ----------
+    id : name; pos_enu_m : (3,) ENU [m] (aim point, at flight altitude for the planner).
+    target_type : label, e.g. ``"ground"`` or ``"radar"``.
+    value : military value [1].
+    demand : UAVs it needs (k strikers).
+    allowed_classes : UAV classes that may take it.
+    """
+
+    id: str
+    pos_enu_m: Sequence[float]
+    target_type: str = "ground"
+    value: float = 1.0
+    demand: int = 1
+    allowed_classes: tuple[str, ...] = ("B",)
+
+
+@dataclass(frozen=True)
+class SatisficingWeights:
+    """Weights of selectability/rejectability and the boldness ``b`` (all unit-free)."""
+
+    w_kill: float = 1.0
+    w_eff: float = 0.5
+    w_len: float = 1.0
+    w_path: float = 1.0
+    w_attack: float = 0.5
+    boldness: float = 1.0
+
+    def __post_init__(self) -> None:
+        for k, v in self.__dict__.items():
+            if not (math.isfinite(v) and v >= 0.0):
+                raise InvalidInput(f"SatisficingWeights.{k} must be finite and >= 0, got {v!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class AllocationProblem:
+    """Pair parameters of an allocation, shape (n_uav, n_target) unless noted.
+
+    Attributes
+    ----------
+    uav_ids (n,), target_ids (m,) : names.
+    pk : kill probability (or jamming effectiveness) [0..1].
+    value (m,) : target value.
+    attack_efficiency : [0..1].
+    path_length_m : planner route length [m]; path_threat : route exposure [m].
+    attack_threat : danger during the attack [0..1].
+    feasible : bool, class compatibility, range and a route exists.
+    munitions (n,), demand (m,) : ints >= 0.
+    """
+
+    uav_ids: tuple[str, ...]
+    target_ids: tuple[str, ...]
+    pk: np.ndarray
+    value: np.ndarray
+    attack_efficiency: np.ndarray
+    path_length_m: np.ndarray
+    path_threat: np.ndarray
+    attack_threat: np.ndarray
+    feasible: np.ndarray
+    munitions: np.ndarray
+    demand: np.ndarray
+
+    def __post_init__(self) -> None:
+        n, m = len(self.uav_ids), len(self.target_ids)
+        if n == 0:
+            raise InvalidInput("allocation needs at least one UAV")
+        if m == 0:
+            raise InvalidInput("allocation needs at least one target (empty target list)")
+        for name in ("pk", "attack_efficiency", "path_length_m", "path_threat", "attack_threat", "feasible"):
+            a = np.asarray(getattr(self, name))
+            if a.shape != (n, m):
+                raise InvalidInput(f"AllocationProblem.{name} must have shape ({n}, {m}), got {a.shape}")
+            object.__setattr__(self, name, a.astype(bool if name == "feasible" else float))
+        for name in ("pk", "attack_efficiency", "path_length_m", "path_threat", "attack_threat"):
+            a = getattr(self, name)
+            fin = a[self.feasible]
+            if not np.all(np.isfinite(fin)) or np.any(fin < 0):
+                raise InvalidInput(f"AllocationProblem.{name} must be finite and >= 0 on feasible pairs")
+        value = np.asarray(self.value, dtype=float).reshape(-1)
+        if value.shape != (m,) or not np.all(np.isfinite(value)) or np.any(value < 0):
+            raise InvalidInput(f"AllocationProblem.value must be ({m},) finite >= 0")
+        object.__setattr__(self, "value", value)
+        for name, size in (("munitions", n), ("demand", m)):
+            a = np.asarray(getattr(self, name))
+            if a.shape != (size,) or np.any(a < 0) or np.any(a != np.round(a)):
+                raise InvalidInput(f"AllocationProblem.{name} must be ({size},) non-negative integers, got {a!r}")
+            object.__setattr__(self, name, a.astype(int))
+
+
+@dataclass(frozen=True, eq=False)
+class SatisficingSets:
+    """Per-UAV manager output: normalised selectability ``S``, rejectability ``R``,
+    satisficing mask ``satisficing`` (n, m) and utility ``u = S - b R`` (0 off the set)."""
+
+    S: np.ndarray
+    R: np.ndarray
+    satisficing: np.ndarray
+    utility: np.ndarray
+    boldness: float
+
+
+@dataclass(frozen=True, eq=False)
+class Allocation:
+    """Result of the global allocator.
+
+    Attributes
+    ----------
+    x : (n, m) bool assignment.
+    pairs : list of (uav_id, target_id).
+    objective : sum of utilities of assigned pairs.
+    method : solver used (``"lsa"``, ``"lp"``, ``"milp"``, ``"greedy"``).
+    """
+
+    x: np.ndarray
+    pairs: list[tuple[str, str]]
+    objective: float
+    method: str
+    sets: SatisficingSets | None = field(default=None, repr=False)
+
+
+# --------------------------------------------------------------------------- managers
+def _scaled(a: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Divide each row by its largest value on ``mask`` (rows without a positive max -> 0)."""
+    am = np.where(mask, a, 0.0)
+    mx = am.max(axis=1, keepdims=True)
+    return np.divide(am, mx, out=np.zeros_like(am), where=mx > 0)
+
+
+def satisficing_sets(problem: AllocationProblem, weights: SatisficingWeights = SatisficingWeights()) -> SatisficingSets:
+    """Each UAV's selectability, rejectability and satisficing set (see module notes)."""
+    f = problem.feasible
+    s = weights.w_kill * problem.pk * problem.value[None, :] + weights.w_eff * problem.attack_efficiency
+    s = np.where(f, s, 0.0)
+    r = (weights.w_len * _scaled(problem.path_length_m, f) + weights.w_path * _scaled(problem.path_threat, f)
+         + weights.w_attack * _scaled(problem.attack_threat, f))
+    r = np.where(f, r, 0.0)
+    ssum = s.sum(axis=1, keepdims=True)
+    rsum = r.sum(axis=1, keepdims=True)
+    S = np.divide(s, ssum, out=np.zeros_like(s), where=ssum > 0)
+    R = np.divide(r, rsum, out=np.zeros_like(r), where=rsum > 0)
+    sat = f & (S >= weights.boldness * R) & (S > 0)
+    u = np.where(sat, S - weights.boldness * R, 0.0)
+    return SatisficingSets(S, R, sat, u, weights.boldness)
+
+
+def candidate_sets(sets: SatisficingSets, k: int | None = None) -> list[list[int]]:
+    """Per UAV, its satisficing targets ranked by its *own* benefit/cost ``S / R`` (best first),
+    truncated to ``k``. Ranking by target value alone would send every UAV to the same
+    few targets; this ranking is what each manager offers the allocator."""
+    out = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(sets.R > 0, sets.S / sets.R, np.inf)
+    for i in range(sets.S.shape[0]):
+        js = np.nonzero(sets.satisficing[i])[0]
+        js = js[np.lexsort((-sets.utility[i, js], -ratio[i, js]))]
+        out.append(js[:k].tolist() if k is not None else js.tolist())
+    return out
+
+
+# --------------------------------------------------------------------------- solvers
+def _check_caps(U: np.ndarray, allowed: np.ndarray, munitions, demand):
+    U = np.asarray(U, dtype=float)
+    if U.ndim != 2 or U.shape[0] == 0 or U.shape[1] == 0:
+        raise InvalidInput(f"utility must be a non-empty 2-D array, got shape {U.shape}")
+    n, m = U.shape
+    allowed = np.ones((n, m), dtype=bool) if allowed is None else np.asarray(allowed, dtype=bool)
+    mun = np.ones(n, dtype=int) if munitions is None else np.asarray(munitions).astype(int)
+    dem = np.ones(m, dtype=int) if demand is None else np.asarray(demand).astype(int)
+    if allowed.shape != (n, m) or mun.shape != (n,) or dem.shape != (m,):
+        raise InvalidInput("allowed (n, m), munitions (n,), demand (m,) shapes must match utility")
+    if np.any(mun < 0) or np.any(dem < 0):
+        raise InvalidInput("munitions and demand must be >= 0")
+    if not np.all(np.isfinite(U[allowed])):
+        raise InvalidInput("utility must be finite on allowed pairs")
+    return U, allowed, mun, dem
+
+
+def _pairs_objective(x, U):
+    return float(np.sum(U[x]))
+
+
+def solve_assignment(U, allowed=None, munitions=None, demand=None, *, demand_mode: str = "at_most",
+                     method: str = "auto") -> tuple[np.ndarray, float, str]:
+    """Exact 0/1 allocation maximising ``sum U_ij x_ij``.
+
+    Parameters
+    ----------
+    U : (n, m) utility; allowed : (n, m) bool pairs that may be chosen.
+    munitions : (n,) max targets per UAV; demand : (m,) UAVs per target.
+    demand_mode : ``"at_most"`` (sum_i x_ij <= k_j) or ``"exact"`` (= k_j).
+    method : ``"auto"``, ``"lsa"`` or ``"lp"``.
+
+    Returns
+    -------
+    x (n, m) bool, objective, method used.
+    """
+    U, allowed, mun, dem = _check_caps(U, allowed, munitions, demand)
+    if demand_mode not in ("at_most", "exact"):
+        raise InvalidInput(f"demand_mode must be 'at_most' or 'exact', got {demand_mode!r}")
+    lsa_ok = demand_mode == "at_most" and (np.all(mun <= 1) or np.all(dem <= 1)) and np.all(U[allowed] >= 0)
+    if method == "auto":
+        method = "lsa" if lsa_ok else "lp"
+    if method == "lsa":
+        if not lsa_ok:
+            raise InvalidInput("method 'lsa' needs at_most demand, unit munitions or unit demand, and U >= 0")
+        return _solve_lsa(U, allowed, mun, dem)
+    if method == "lp":
+        return _solve_lp(U, allowed, mun, dem, demand_mode)
+    raise InvalidInput(f"unknown method {method!r}; use 'auto', 'lsa' or 'lp'")
+
+
+def _solve_lsa(U, allowed, mun, dem):
+    from scipy.optimize import linear_sum_assignment
+
+    n, m = U.shape
+    # Expand the side with capacities > 1 into unit copies; the other side has capacity <= 1,
+    # so no UAV-target pair can be chosen twice. Unassigned == utility 0 (U >= 0).
+    rows = np.repeat(np.arange(n), np.minimum(mun, m))
+    cols = np.repeat(np.arange(m), np.minimum(dem, n))
+    x = np.zeros((n, m), dtype=bool)
+    if rows.size == 0 or cols.size == 0:
+        return x, 0.0, "lsa"
+    W = np.where(allowed, U, 0.0)[np.ix_(rows, cols)]
+    r, c = linear_sum_assignment(W, maximize=True)
+    take = W[r, c] > 0
+    x[rows[r[take]], cols[c[take]]] = True
+    return x, _pairs_objective(x, U), "lsa"
+
+
+def _solve_lp(U, allowed, mun, dem, demand_mode):
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix
+
+    n, m = U.shape
+    ii, jj = np.nonzero(allowed)
+    x = np.zeros((n, m), dtype=bool)
+    nv = ii.size
+    if demand_mode == "exact" and np.any(dem > allowed.sum(axis=0)):
+        j = int(np.nonzero(dem > allowed.sum(axis=0))[0][0])
+        raise InfeasibleAllocation(f"target {j} demands {dem[j]} UAVs but only {int(allowed[:, j].sum())} may take it")
+    if nv == 0:
+        if demand_mode == "exact" and np.any(dem > 0):
+            raise InfeasibleAllocation("exact demand with no allowed pair")
+        return x, 0.0, "lp"
+    k = np.arange(nv)
+    A_u = coo_matrix((np.ones(nv), (ii, k)), shape=(n, nv))
+    A_t = coo_matrix((np.ones(nv), (jj, k)), shape=(m, nv))
+    kw = dict(c=-U[ii, jj], bounds=(0.0, 1.0), method="highs-ds")
+    if demand_mode == "exact":
+        res = linprog(A_ub=A_u.tocsr(), b_ub=mun, A_eq=A_t.tocsr(), b_eq=dem, **kw)
+    else:
+        from scipy.sparse import vstack
+        res = linprog(A_ub=vstack([A_u, A_t]).tocsr(), b_ub=np.concatenate([mun, dem]), **kw)
+    if res.status == 2:
+        raise InfeasibleAllocation(f"no assignment meets the constraints: {res.message}")
+    if res.status != 0:
+        raise InfeasibleAllocation(f"LP solver failed: {res.message}")
+    v = res.x
+    # Totally unimodular constraints: the simplex vertex is integral up to round-off.
+    if np.max(np.abs(v - np.round(v))) > 1e-6:
+        raise InfeasibleAllocation("LP vertex not integral (unexpected for a transportation problem)")
+    sel = np.round(v) > 0.5
+    x[ii[sel], jj[sel]] = True
+    return x, _pairs_objective(x, U), "lp"
+
+
+def solve_milp(U, allowed=None, munitions=None, demand=None, *, demand_mode: str = "at_most",
+               time_limit_s: float | None = None) -> tuple[np.ndarray, float]:
+    """Reference: the same 0/1 programme with explicit integrality (``scipy.optimize.milp``).
+
+    Dense formulation over all n*m pairs, disallowed pairs fixed to 0 by bounds.
+    """
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    U, allowed, mun, dem = _check_caps(U, allowed, munitions, demand)
+    n, m = U.shape
+    c = -np.where(allowed, U, 0.0).ravel()
+    A_rows = np.kron(np.eye(n), np.ones((1, m)))  # sum over targets for each UAV
+    A_cols = np.kron(np.ones((1, n)), np.eye(m))  # sum over UAVs for each target
+    lo_t = dem.astype(float) if demand_mode == "exact" else np.zeros(m)
+    cons = [LinearConstraint(A_rows, 0, mun), LinearConstraint(A_cols, lo_t, dem)]
+    opts = {} if time_limit_s is None else {"time_limit": time_limit_s}
+    res = milp(c, constraints=cons, integrality=np.ones(n * m),
+               bounds=Bounds(0, allowed.ravel().astype(float)), options=opts)
+    if res.x is None:
+        raise InfeasibleAllocation(f"MILP found no assignment: {res.message}")
+    x = (np.round(res.x) > 0.5).reshape(n, m)
+    return x, _pairs_objective(x, U)
+
+
+def solve_greedy(U, allowed=None, munitions=None, demand=None) -> tuple[np.ndarray, float]:
+    """Heuristic for comparison: take pairs by descending utility while capacity remains."""
+    U, allowed, mun, dem = _check_caps(U, allowed, munitions, demand)
+    mun, dem = mun.copy(), dem.copy()
+    x = np.zeros(U.shape, dtype=bool)
+    ii, jj = np.nonzero(allowed & (U > 0))
+    for k in np.argsort(-U[ii, jj], kind="stable"):
+        i, j = ii[k], jj[k]
+        if mun[i] > 0 and dem[j] > 0:
+            x[i, j] = True
+            mun[i] -= 1
+            dem[j] -= 1
+    return x, _pairs_objective(x, U)
+
+
+def allocate(problem: AllocationProblem, weights: SatisficingWeights = SatisficingWeights(), *,
+             demand_mode: str = "at_most", method: str = "auto") -> Allocation:
+    """Satisficing sets per UAV, then the exact global allocation over satisficing pairs.
+
+    ``method``: ``"auto"``/``"lsa"``/``"lp"`` (exact), ``"milp"`` (reference), ``"greedy"``.
+    """
+    sets = satisficing_sets(problem, weights)
+    allowed = sets.satisficing
+    U = sets.utility
+    if method == "milp":
+        x, obj = solve_milp(U, allowed, problem.munitions, problem.demand, demand_mode=demand_mode)
+        used = "milp"
+    elif method == "greedy":
+        x, obj = solve_greedy(U, allowed, problem.munitions, problem.demand)
+        used = "greedy"
+    else:
+        x, obj, used = solve_assignment(U, allowed, problem.munitions, problem.demand,
+                                        demand_mode=demand_mode, method=method)
+    pairs = [(problem.uav_ids[i], problem.target_ids[j]) for i, j in zip(*np.nonzero(x))]
+    return Allocation(x, pairs, obj, used, sets)
+
+
+# --------------------------------------------------------------------------- builders
+@dataclass(frozen=True)
+class PairEstimate:
+    """What the single-UAV manager learns about one UAV-target pair.
+
+    path_length_m [m], path_threat (exposure) [m], pk [0..1], attack_efficiency [0..1],
+    attack_threat [0..1]; ``route`` is the planner's route (or None).
+    """
+
+    path_length_m: float
+    path_threat: float
+    pk: float
+    attack_efficiency: float = 1.0
+    attack_threat: float = 0.0
+    route: object = None
+
+
+def build_problem(uavs: Sequence[UAV], targets: Sequence[Target],
+                  estimate: Callable[[UAV, Target], PairEstimate | None]) -> tuple[AllocationProblem, dict]:
+    """Assemble an :class:`AllocationProblem` by calling ``estimate`` on every compatible pair.
+
+    ``estimate`` returns None when the pair is impossible (e.g. the planner raised). Range is
+    checked here: a pair is feasible only if ``path_length_m <= uav.range_m``.
+    Returns the problem and a dict ``{(i, j): PairEstimate}`` (routes for the chosen pairs).
+    """
+    if len(uavs) == 0:
+        raise InvalidInput("allocation needs at least one UAV")
+    if len(targets) == 0:
+        raise InvalidInput("allocation needs at least one target (empty target list)")
+    n, m = len(uavs), len(targets)
+    arrs = {k: np.zeros((n, m)) for k in ("pk", "eff", "len", "thr", "att")}
+    feas = np.zeros((n, m), dtype=bool)
+    est: dict = {}
+    for i, u in enumerate(uavs):
+        for j, t in enumerate(targets):
+            if u.uav_class not in t.allowed_classes:
+                continue
+            e = estimate(u, t)
+            if e is None or not e.path_length_m <= u.range_m:
+                continue
+            feas[i, j] = True
+            est[(i, j)] = e
+            arrs["pk"][i, j], arrs["eff"][i, j] = e.pk, e.attack_efficiency
+            arrs["len"][i, j], arrs["thr"][i, j], arrs["att"][i, j] = e.path_length_m, e.path_threat, e.attack_threat
+    prob = AllocationProblem(tuple(u.id for u in uavs), tuple(t.id for t in targets), arrs["pk"],
+                             np.array([t.value for t in targets], dtype=float), arrs["eff"], arrs["len"],
+                             arrs["thr"], arrs["att"], feas, np.array([u.munitions for u in uavs]),
+                             np.array([t.demand for t in targets]))
+    return prob, est
+
+
+def planner_estimator(field: ThreatField, limits, config, pk: Callable[[UAV, Target], float],
+                      attack_efficiency: Callable[[UAV, Target], float] | None = None,
+                      attack_threat: Callable[[UAV, Target], float] | None = None,
+                      jam_factors=None) -> Callable[[UAV, Target], PairEstimate | None]:
+    """An ``estimate`` callable for :func:`build_problem` that plans each pair's route with
+    :func:`decision.planning.plan_route` (path length and exposure) and returns None when
+    planning fails (goal in a no-fly zone, unreachable)."""
+    from dataclasses import replace
+
+    from .planning import plan_route
+
+    def estimate(u: UAV, t: Target) -> PairEstimate | None:
+        cfg = replace(config, rcs_m2=u.rcs_m2)
+        try:
+            r = plan_route(field, u.pos_enu_m, u.heading_rad, t.pos_enu_m, limits, cfg, jam_factors=jam_factors)
+        except PlanningError:
+            return None
+        return PairEstimate(r.length_m, r.exposure, float(pk(u, t)),
+                            1.0 if attack_efficiency is None else float(attack_efficiency(u, t)),
+                            0.0 if attack_threat is None else float(attack_threat(u, t)), r)
+
+    return estimate
+
+
+def radar_targets(field: ThreatField, *, altitude_m: float | None = None, value: float = 1.0,
+                  demand: int = 1, jammer_classes: tuple[str, ...] = ("A",)) -> list[Target]:
+    """Radars of ``field`` as targets that only jammers (class A) may take.
+
+    ``altitude_m`` replaces the aim point's height (jammers stand off at flight altitude).
+    Each radar's value is ``value * radar.weight``.
+    """
+    ids = field.radar_ids
+    out = []
+    for rid, r in zip(ids, field.radars):
+        p = np.asarray(r.pos_enu_m, dtype=float).copy()
+        if altitude_m is not None:
+            p[2] = altitude_m
+        out.append(Target(rid, tuple(p), "radar", value * r.weight, demand, jammer_classes))
+    return out

@@ -1,0 +1,273 @@
+"""ETA coordination of several UAVs on one target (paper eqs. 1-6).
+
+Cost model (explicit; units are the caller's cost units "cu"):
+
+* eq. 1, fuel cost ``J_fi = C_fi * L_i`` -- ``C_fi`` [cu/m], ``L_i`` route length [m];
+* eq. 2, threat cost ``J_ti = C_i (L_i - L_hi) / v_i + C_hi L_hi / v_i`` -- ``C_i``, ``C_hi``
+  [cu/s] in low / high threat, ``L_hi`` high-threat length [m], ``v_i`` speed [m/s];
+* eq. 3, ``J_i = J_fi + J_ti``; eq. 4, team cost ``J = sum_i J_i``;
+* eq. 5, constraints ``v_min,i <= v_i <= v_max,i``, ``J_fi <= F_i``, ``J_ti <= Th_i``,
+  ``t_a <= T_s``;
+* eq. 6, ``t_a = max_i t_amin(i)``.
+
+A UAV flying route ``r`` at constant speed arrives at ``t = L / v``, so
+``J_t(t) = (C (L - L_h) + C_h L_h) t / L``: threat cost grows linearly with arrival time
+(slower = longer exposure) and ``J_f`` does not depend on it. Each (UAV, route) therefore
+offers an arrival interval ``[L / v_max, min(L / v_min, t_Th)]`` with ``t_Th`` from
+``J_t <= Th``, on which its cost is linear and increasing. With one route per UAV the team
+cost rises with ``t_a`` and the cheapest common time is eq. 6; with alternative routes
+(e.g. a longer but safer one that becomes reachable later) a later ``t_a`` can be cheaper,
+and :func:`coordinate` with ``rule="min_cost"`` finds it exactly: the team cost is
+piecewise linear increasing between the points where an interval opens, so the optimum is
+at one of the interval start points (or the earliest common time).
+
+A UAV whose arrival set misses ``t_a`` (or is empty) drops out and is sent to its return
+waypoint. The coordinator first maximises the number of participants, then the rule.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .errors import InvalidInput, NoFeasibleArrival
+
+_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class RouteOption:
+    """One route a UAV may fly to the target.
+
+    length_m : ``L`` [m]; high_threat_length_m : ``L_h`` [m];
+    leg_length_m : optional per-leg lengths [m] for the speed schedule; label : name.
+    """
+
+    length_m: float
+    high_threat_length_m: float = 0.0
+    leg_length_m: tuple[float, ...] | None = None
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.length_m) and self.length_m > 0):
+            raise InvalidInput(f"RouteOption.length_m must be finite and > 0, got {self.length_m!r}")
+        if not (0.0 <= self.high_threat_length_m <= self.length_m + 1e-9):
+            raise InvalidInput(f"RouteOption.high_threat_length_m {self.high_threat_length_m} must be in [0, L={self.length_m}]")
+        if self.leg_length_m is not None:
+            legs = np.asarray(self.leg_length_m, dtype=float)
+            if legs.ndim != 1 or legs.size == 0 or np.any(legs < 0) or abs(legs.sum() - self.length_m) > 1e-6 * self.length_m + 1e-6:
+                raise InvalidInput("RouteOption.leg_length_m must be non-negative and sum to length_m")
+
+    @classmethod
+    def from_route(cls, route, label: str = "") -> "RouteOption":
+        """From a :class:`decision.planning.Route` (uses its L, L_h and legs)."""
+        return cls(float(route.length_m), float(min(route.high_threat_length_m, route.length_m)),
+                   tuple(float(x) for x in route.leg_length_m), label)
+
+
+@dataclass(frozen=True)
+class EtaUAV:
+    """A UAV taking part in a coordinated arrival.
+
+    Attributes
+    ----------
+    id : name; routes : its route options (>= 1).
+    v_min_mps, v_max_mps : speed limits [m/s] (eq. 5).
+    c_fuel : ``C_fi`` [cu/m]; c_low : ``C_i`` [cu/s]; c_high : ``C_hi`` [cu/s] (eqs. 1-2).
+    fuel_limit : ``F_i`` [cu]; threat_limit : ``Th_i`` [cu] (eq. 5).
+    return_waypoint : (3,) ENU [m] to fly to if it drops out.
+    """
+
+    id: str
+    routes: tuple[RouteOption, ...]
+    v_min_mps: float
+    v_max_mps: float
+    c_fuel: float = 1.0
+    c_low: float = 1.0
+    c_high: float = 10.0
+    fuel_limit: float = math.inf
+    threat_limit: float = math.inf
+    return_waypoint: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "routes", tuple(self.routes))
+        if not self.routes:
+            raise InvalidInput(f"UAV {self.id!r} has no route option")
+        for name in ("v_min_mps", "v_max_mps"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise InvalidInput(f"UAV {self.id!r}: {name} must be finite and > 0 (negative or zero speed), got {v!r}")
+        if self.v_min_mps > self.v_max_mps:
+            raise InvalidInput(f"UAV {self.id!r}: v_min_mps {self.v_min_mps} > v_max_mps {self.v_max_mps}")
+        for name in ("c_fuel", "c_low", "c_high"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise InvalidInput(f"UAV {self.id!r}: {name} must be finite and >= 0, got {v!r}")
+        for name in ("fuel_limit", "threat_limit"):
+            if not getattr(self, name) >= 0:
+                raise InvalidInput(f"UAV {self.id!r}: {name} must be >= 0")
+
+
+def fuel_cost(u: EtaUAV, r: RouteOption) -> float:
+    """Eq. 1: ``J_f = C_f L`` [cu]."""
+    return u.c_fuel * r.length_m
+
+
+def threat_cost(u: EtaUAV, r: RouteOption, v_mps: float) -> float:
+    """Eq. 2: ``J_t = C (L - L_h) / v + C_h L_h / v`` [cu]."""
+    if not v_mps > 0:
+        raise InvalidInput(f"speed must be > 0, got {v_mps!r}")
+    return (u.c_low * (r.length_m - r.high_threat_length_m) + u.c_high * r.high_threat_length_m) / v_mps
+
+
+@dataclass(frozen=True)
+class ArrivalInterval:
+    """Arrival times ``[t_lo_s, t_hi_s]`` reachable on route ``route_index``; cost there is
+    ``J(t) = j_fuel + slope * t`` [cu] (eqs. 1-3 at ``v = L / t``)."""
+
+    route_index: int
+    t_lo_s: float
+    t_hi_s: float
+    j_fuel: float
+    slope: float
+
+    def cost(self, t_s: float) -> float:
+        return self.j_fuel + self.slope * t_s
+
+
+def arrival_set(u: EtaUAV, t_s_max: float = math.inf) -> list[ArrivalInterval]:
+    """The UAV's arrival-time set ``S_ta,i`` (eq. 5 constraints applied), capped at ``t_s_max``."""
+    out = []
+    for k, r in enumerate(u.routes):
+        jf = fuel_cost(u, r)
+        if jf > u.fuel_limit + _TOL:
+            continue
+        w = u.c_low * (r.length_m - r.high_threat_length_m) + u.c_high * r.high_threat_length_m
+        lo = r.length_m / u.v_max_mps
+        hi = r.length_m / u.v_min_mps
+        if w > 0 and math.isfinite(u.threat_limit):
+            hi = min(hi, u.threat_limit / w * r.length_m)  # J_t(t) = w t / L <= Th
+        hi = min(hi, t_s_max)
+        if lo <= hi + _TOL:
+            out.append(ArrivalInterval(k, lo, max(lo, hi), jf, w / r.length_m))
+    return out
+
+
+def cost_at(u: EtaUAV, t_s: float, intervals: Sequence[ArrivalInterval] | None = None) -> tuple[float, int]:
+    """Cheapest cost of arriving at ``t_s`` and the route index (``(inf, -1)`` if impossible)."""
+    best, idx = math.inf, -1
+    for iv in arrival_set(u) if intervals is None else intervals:
+        if iv.t_lo_s - _TOL * max(1.0, iv.t_lo_s) <= t_s <= iv.t_hi_s + _TOL * max(1.0, iv.t_hi_s):
+            c = iv.cost(t_s)
+            if c < best:
+                best, idx = c, iv.route_index
+    return best, idx
+
+
+@dataclass(frozen=True, eq=False)
+class SpeedSchedule:
+    """What a participating UAV flies: route ``route_index`` at ``speed_mps`` on every leg.
+
+    leg_speeds_mps (legs,) [m/s]; leg_end_times_s (legs,) time at the end of each leg from
+    now [s]; j_fuel, j_threat, j_total [cu] (eqs. 1-3).
+    """
+
+    uav_id: str
+    route_index: int
+    speed_mps: float
+    leg_speeds_mps: np.ndarray
+    leg_end_times_s: np.ndarray
+    j_fuel: float
+    j_threat: float
+    j_total: float
+
+
+@dataclass(frozen=True)
+class Dropout:
+    """A UAV that cannot meet ``t_a``: why, and where it goes instead (ENU [m])."""
+
+    uav_id: str
+    reason: str
+    return_waypoint: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
+class EtaPlan:
+    """Coordinator output: common arrival time ``t_a_s`` [s] (from now), the rule used,
+    per-participant schedules, dropouts, team cost (eq. 4) and each UAV's ``t_amin`` [s]
+    (inf if it has no feasible arrival)."""
+
+    t_a_s: float
+    rule: str
+    schedules: list[SpeedSchedule]
+    dropouts: list[Dropout]
+    total_cost: float
+    t_amin_s: dict[str, float]
+
+
+def _schedule(u: EtaUAV, k: int, t_a: float) -> SpeedSchedule:
+    r = u.routes[k]
+    v = r.length_m / t_a
+    # speeds are clipped into [v_min, v_max] against round-off only (t_a is inside the set)
+    v = min(max(v, u.v_min_mps), u.v_max_mps)
+    legs = np.asarray(r.leg_length_m if r.leg_length_m is not None else (r.length_m,), dtype=float)
+    speeds = np.full(legs.size, v)
+    jf, jt = fuel_cost(u, r), threat_cost(u, r, v)
+    return SpeedSchedule(u.id, k, v, speeds, np.cumsum(legs) / v, jf, jt, jf + jt)
+
+
+def coordinate(uavs: Sequence[EtaUAV], t_s_limit: float = math.inf, *, rule: str = "min_cost") -> EtaPlan:
+    """Choose the team's arrival time ``t_a`` and each UAV's speed schedule.
+
+    Parameters
+    ----------
+    uavs : participants (>= 1).
+    t_s_limit : ``T_s`` [s], latest allowed ``t_a`` (eq. 5).
+    rule : ``"earliest"`` -- eq. 6, ``t_a = max_i t_amin(i)`` over the participants;
+        ``"min_cost"`` -- the ``t_a`` minimising the team cost (eq. 4); equals eq. 6 when
+        every UAV's cost rises with time (single route each).
+
+    Raises
+    ------
+    InvalidInput : empty list, duplicate ids, bad T_s or rule.
+    NoFeasibleArrival : no UAV can arrive by ``T_s`` within its limits.
+    """
+    if len(uavs) == 0:
+        raise InvalidInput("coordinate needs at least one UAV")
+    ids = [u.id for u in uavs]
+    if len(set(ids)) != len(ids):
+        raise InvalidInput(f"UAV ids must be unique, got {ids}")
+    if not t_s_limit > 0:
+        raise InvalidInput(f"T_s must be > 0, got {t_s_limit!r}")
+    if rule not in ("earliest", "min_cost"):
+        raise InvalidInput(f"rule must be 'earliest' or 'min_cost', got {rule!r}")
+    sets = [arrival_set(u, t_s_limit) for u in uavs]
+    t_amin = {}
+    for u in uavs:
+        full = arrival_set(u)
+        t_amin[u.id] = min((iv.t_lo_s for iv in full), default=math.inf)
+    cands = sorted({t for s in sets for iv in s for t in (iv.t_lo_s, iv.t_hi_s)})
+    if not cands:
+        reasons = "; ".join(f"{u.id}: t_amin {t_amin[u.id]:.1f} s" for u in uavs)
+        raise NoFeasibleArrival(f"no UAV can arrive by T_s = {t_s_limit} s within its limits ({reasons})")
+    best = None  # (-count, cost or t, t, choice)
+    for t in cands:
+        choice = [cost_at(u, t, s) for u, s in zip(uavs, sets)]
+        count = sum(1 for c, _ in choice if c < math.inf)
+        total = sum(c for c, _ in choice if c < math.inf)
+        key = (-count, total if rule == "min_cost" else t, t)
+        if best is None or key < best[0]:
+            best = (key, t, choice)
+    _, t_a, choice = best
+    schedules, dropouts = [], []
+    for u, (c, k) in zip(uavs, choice):
+        if c < math.inf:
+            schedules.append(_schedule(u, k, t_a))
+        else:
+            why = ("no feasible arrival (speed, fuel or threat limit)" if t_amin[u.id] == math.inf
+                   else f"cannot arrive at t_a = {t_a:.1f} s (its feasible set misses it; t_amin {t_amin[u.id]:.1f} s)")
+            dropouts.append(Dropout(u.id, why, u.return_waypoint))
+    return EtaPlan(float(t_a), rule, schedules, dropouts, float(sum(s.j_total for s in schedules)), t_amin)

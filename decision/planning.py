@@ -1,0 +1,937 @@
+"""Sparse A* (SAS) route planner with re-planning (paper section 2.3).
+
+Frame: ENU [m]; heading is the paper's (0 = east, counter-clockwise, [rad]), measured in
+the horizontal plane. A route is a polyline of waypoints; constraints hold on its legs:
+
+* every leg >= ``min_leg_m`` (a re-planned route's first leg may be the remainder of the leg
+  being flown; ``Route.partial_first_leg`` says so);
+* heading change at every waypoint <= ``max_turn_rad`` (at the start relative to the start
+  heading; at the goal relative to the optional approach heading);
+* flight-path angle of every leg within ``[-max_dive_rad, max_climb_rad]``;
+* every waypoint within ``[z_min_m, z_max_m]`` (legs are straight, so the whole leg is);
+* total length <= ``max_route_m`` (fuel);
+* no leg enters a no-fly zone (exact geometric test).
+
+Cost of a route: ``w_len * L + w_threat * exposure`` with exposure the integral of the
+threat cost density (:mod:`decision.threats`).
+
+Search (SAS): from a node, expand a fan of ``n_headings`` headings within the turn limit
+times ``n_climb`` flight-path angles, each a leg of ``leg_m``; nodes in the same
+horizontal cell (``cell_m``), vertical cell (finer than one leg's climb) and heading bin are
+merged (closed set). The heuristic is the cost-to-go on a coarse 8-connected grid of the
+same density field (scipy csgraph Dijkstra from the goal), never below the straight-line
+and climb-angle bounds ``w_len * max(d, |dz| / sin(gamma_max))``. Nodes are expanded in
+weighted order ``g + 1.3 h`` and the search stops when the best goal connection is within
+``optimality_tol`` of the lowest open ``g + h`` (focal-search style). The start and every
+node within ``connect_m`` of the goal try a direct feasible leg to it. The route is then
+post-optimised: shortcut smoothing (drop waypoints when the direct leg is feasible and
+not dearer) and waypoint refinement (move waypoints along 8 directions with shrinking
+steps while cost falls and constraints hold).
+
+Re-planning (:func:`replan`): if the new threats leave the rest of the route no worse
+(density compared along it with the field the route was planned on) it is kept as is.
+Otherwise the unaffected prefix is kept up to ``replan_margin_legs`` before the first
+worsened point, a local detour is searched (small grid heuristic, small box) to a rejoin
+point on the old route after the last worsened point or a later old waypoint (the old
+suffix's cost as terminal cost), and the old suffix is kept. The repair is accepted if its
+cost is within ``replan_accept`` of the old remaining cost or of the new field's grid
+cost-to-go estimate; otherwise (or if no detour exists) the route is planned from scratch.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field, replace
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .errors import GoalInNoFlyZone, InvalidInput, StartInNoFlyZone, Unreachable
+from .threats import ThreatField
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap(a):
+    return (np.asarray(a) + math.pi) % _TWO_PI - math.pi
+
+
+@dataclass(frozen=True)
+class PlatformLimits:
+    """Platform limits the route must respect (SI units, radians).
+
+    Attributes
+    ----------
+    min_leg_m : shortest leg [m].
+    max_turn_rad : largest heading change at a waypoint [rad].
+    max_climb_rad, max_dive_rad : flight-path angle limits (both >= 0) [rad].
+    z_min_m, z_max_m : altitude band (ENU z) [m].
+    max_route_m : longest route (fuel) [m].
+    """
+
+    min_leg_m: float = 2_000.0
+    max_turn_rad: float = math.radians(60.0)
+    max_climb_rad: float = math.radians(8.0)
+    max_dive_rad: float = math.radians(8.0)
+    z_min_m: float = 100.0
+    z_max_m: float = 6_000.0
+    max_route_m: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ("min_leg_m", "max_turn_rad"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise InvalidInput(f"PlatformLimits.{name} must be finite and > 0, got {v!r}")
+        if not 0.0 < self.max_turn_rad <= math.pi:
+            raise InvalidInput(f"PlatformLimits.max_turn_rad must be in (0, pi], got {self.max_turn_rad}")
+        for name in ("max_climb_rad", "max_dive_rad"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v < math.pi / 2):
+                raise InvalidInput(f"PlatformLimits.{name} must be in [0, pi/2), got {v!r}")
+        if not self.z_min_m <= self.z_max_m:
+            raise InvalidInput(f"PlatformLimits z_min_m {self.z_min_m} > z_max_m {self.z_max_m}")
+        if not self.max_route_m > 0.0:
+            raise InvalidInput(f"PlatformLimits.max_route_m must be > 0, got {self.max_route_m}")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Search and cost settings.
+
+    Attributes
+    ----------
+    leg_m : expansion leg length [m] (must be >= ``PlatformLimits.min_leg_m``).
+    n_headings : headings in the fan, spread evenly over +-max turn (odd keeps "straight on").
+    n_climb : flight-path angles per heading (1 = level only; 3 = dive, level, climb).
+    w_len : cost per metre of route [1/m].
+    w_threat : cost per unit of exposure (integral of threat density) [1/m].
+    rcs_m2 : aircraft radar cross-section seen by the radars [m^2].
+    connect_m : goal-connection radius [m]; ``None`` -> ``4 * leg_m``.
+    cell_m : closed-set cell size [m]; ``None`` -> ``leg_m / 2``.
+    pad_m : search box padding around start/goal [m]; ``None`` -> max(0.3 distance, 4 leg_m).
+    max_expansions : search budget before :class:`Unreachable` is raised.
+    smooth, refine : post-optimisation steps (see module notes).
+    heuristic : ``"grid"`` -- cost-to-go from a coarse 8-connected grid Dijkstra on the
+        same density field (at the start/goal mean altitude, no-fly cells penalised), scaled
+        by ``heuristic_scale`` and never below the straight-line bound; focuses the search
+        on the right corridor (scale > 1 is weighted A*: faster, not guaranteed optimal; the
+        post-optimisation recovers most of the gap). ``"euclid"`` -- ``w_len * distance``
+        (admissible, slower).
+    heuristic_grid_m : spacing of that grid [m]; ``None`` -> ``leg_m / 2``.
+    optimality_tol : the search expands in weighted order (``g + scale h``) but stops only
+        when the best goal connection costs at most ``1 + optimality_tol`` times the lowest
+        unweighted ``g + h`` still open (a focal-search style bound; exact when ``h`` is a
+        lower bound).
+    replan_refine : run waypoint refinement on a re-planned detour too (slower replans;
+        shortcut smoothing always runs).
+    replan_margin_legs : the repaired stretch starts/ends this many legs before/after the
+        part of the old route where the threat got worse.
+    replan_pad_legs : padding of the local detour search box, in legs (at least the length
+        of the worsened stretch).
+    replan_accept : a repaired route is kept only if its cost is at most ``1 + replan_accept``
+        times the grid cost-to-go from the current position on the new field (about 2 %
+        above the optimum); otherwise plan from scratch (reusing that grid).
+    extra_expansions : once a goal connection exists, the search stops after this many
+        times the expansions spent so far (plus 200) even if the optimality bound is not proven
+        (caps the rare case of a heuristic far below the true cost).
+    search_sample_m : integration step while searching [m]; ``None`` ->
+        ``max(field.sample_m, leg_m / 5)``. Returned routes are always re-evaluated with
+        the field's own ``sample_m``.
+    """
+
+    leg_m: float = 5_000.0
+    n_headings: int = 9
+    n_climb: int = 3
+    w_len: float = 1.0
+    w_threat: float = 5.0
+    rcs_m2: float = 1.0
+    connect_m: float | None = None
+    cell_m: float | None = None
+    pad_m: float | None = None
+    max_expansions: int = 20_000
+    smooth: bool = True
+    refine: bool = True
+    heuristic: str = "grid"
+    heuristic_grid_m: float | None = None
+    heuristic_scale: float = 1.3
+    optimality_tol: float = 0.02
+    search_sample_m: float | None = None
+    replan_refine: bool = False
+    replan_margin_legs: float = 2.0
+    replan_pad_legs: float = 6.0
+    replan_accept: float = 0.08
+    extra_expansions: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.leg_m) and self.leg_m > 0):
+            raise InvalidInput(f"PlannerConfig.leg_m must be > 0, got {self.leg_m!r}")
+        if self.n_headings < 1 or self.n_climb < 1:
+            raise InvalidInput("PlannerConfig.n_headings and n_climb must be >= 1")
+        if self.w_len <= 0 or self.w_threat < 0:
+            raise InvalidInput("PlannerConfig needs w_len > 0 and w_threat >= 0")
+        if self.max_expansions < 1:
+            raise InvalidInput("PlannerConfig.max_expansions must be >= 1")
+        if self.heuristic not in ("grid", "euclid"):
+            raise InvalidInput(f"PlannerConfig.heuristic must be 'grid' or 'euclid', got {self.heuristic!r}")
+        if not 0.0 < self.heuristic_scale <= 1.5:
+            raise InvalidInput(f"PlannerConfig.heuristic_scale must be in (0, 1.5], got {self.heuristic_scale}")
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A planned route.
+
+    Attributes
+    ----------
+    waypoints : (K, 3) ENU [m], first = start, last = goal.
+    leg_length_m, leg_threat, leg_high_threat_m : (K-1,) per-leg length [m], exposure [m],
+        high-threat length ``L_h`` [m].
+    length_m, high_threat_length_m, exposure : totals.
+    total_cost : ``w_len * length_m + w_threat * exposure``.
+    start_heading_rad : heading at the start [rad]; goal_heading_rad : approach heading or None.
+    partial_first_leg : first leg is the remainder of a leg being flown (may be < min leg).
+    expansions : A* node expansions spent producing it.
+    reuse : ``"scratch"`` (fresh plan), ``"kept"`` (old route still valid) or
+        ``"repaired"`` (old prefix/suffix kept around a local detour).
+    search_cache : opaque planner state (the heuristic grid) that :func:`replan` reuses.
+    """
+
+    waypoints: np.ndarray
+    leg_length_m: np.ndarray
+    leg_threat: np.ndarray
+    leg_high_threat_m: np.ndarray
+    length_m: float
+    high_threat_length_m: float
+    exposure: float
+    total_cost: float
+    start_heading_rad: float
+    goal_heading_rad: float | None = None
+    partial_first_leg: bool = False
+    expansions: int = 0
+    reuse: str = "scratch"
+    search_cache: object = field(default=None, repr=False, compare=False)
+
+    @property
+    def leg_headings_rad(self) -> np.ndarray:
+        """Horizontal heading of every leg [rad] (0 = east, CCW)."""
+        d = np.diff(self.waypoints, axis=0)
+        return np.arctan2(d[:, 1], d[:, 0])
+
+
+@dataclass
+class _Cache:
+    """What a route remembers for re-planning: the field it was planned on, the heuristic."""
+
+    field: ThreatField
+    heuristic: object
+
+
+@dataclass
+class _Goal:
+    pos: np.ndarray
+    ctg: float            # cost-to-go after reaching this point
+    ctg_len: float        # length-to-go after reaching this point [m]
+    psi_out: float | None  # heading the route continues with (None: free)
+    index: int            # index into the suffix waypoints (-1 for the final goal)
+
+
+class _Ctx:
+    """Per-call evaluation context: field, RCS, jamming, weights (ranges computed once)."""
+
+    def __init__(self, field: ThreatField, cfg: PlannerConfig, limits: PlatformLimits,
+                 jam_factors: Mapping[str, float] | None):
+        self.field = field
+        self.cfg = cfg
+        self.lim = limits
+        self.ranges = field.radar_ranges(cfg.rcs_m2, jam_factors)
+        self.jam = jam_factors
+        self.search_sample = cfg.search_sample_m or max(field.sample_m, cfg.leg_m / 5.0)
+
+    def legs(self, a: np.ndarray, b: np.ndarray, exact: bool = False):
+        """Cost, length, L_h, exposure, no-fly hit of segments; ``exact`` uses the field's
+        own integration step, otherwise the (coarser) search step."""
+        length, high, expo, hit = self.field.segment_costs(
+            a, b, radar_ranges=self.ranges, sample_m=None if exact else self.search_sample)
+        cost = self.cfg.w_len * length + self.cfg.w_threat * expo
+        return cost, length, high, expo, hit
+
+    def climb_ok(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = b - a
+        h = np.hypot(d[..., 0], d[..., 1])
+        gam = np.arctan2(d[..., 2], h)
+        tol = 1e-9
+        return (gam <= self.lim.max_climb_rad + tol) & (gam >= -self.lim.max_dive_rad - tol)
+
+
+class _GridHeuristic:
+    """Cost-to-go on a coarse 8-connected grid (scipy csgraph Dijkstra).
+
+    Several goals with their own cost-to-go (re-planning rejoin points) are handled with a
+    virtual source linked to each goal's node by that goal's cost-to-go.
+    """
+
+    def __init__(self, ctx: _Ctx, box, goals: Sequence[_Goal], z_m: float, spacing: float, scale: float):
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
+        x0, x1, y0, y1 = box
+        self.x0, self.y0, self.h = x0, y0, spacing
+        xs = np.arange(x0, x1 + spacing, spacing)
+        ys = np.arange(y0, y1 + spacing, spacing)
+        self.nx, self.ny = xs.size, ys.size
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        pts = np.stack([X.ravel(), Y.ravel(), np.full(X.size, z_m)], axis=1)
+        rho = ctx.field.density(pts, radar_ranges=ctx.ranges)
+        blocked = ctx.field.points_in_no_fly(pts)
+        idx = np.arange(X.size).reshape(self.nx, self.ny)
+        rows, cols, w = [], [], []
+        for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+            a = idx[0:self.nx - di, max(0, -dj):self.ny - max(0, dj)]
+            b = idx[di:, max(0, dj):self.ny - max(0, -dj)]
+            a, b = a.ravel(), b.ravel()
+            L = spacing * math.hypot(di, dj)
+            c = L * (ctx.cfg.w_len + ctx.cfg.w_threat * 0.5 * (rho[a] + rho[b]))
+            # no-fly cells are not removed (the true planner decides); make them dear
+            c = np.where(blocked[a] | blocked[b], c * 50.0, c)
+            rows += [a, b]
+            cols += [b, a]
+            w += [c, c]
+        n = X.size
+        src = n  # virtual source
+        for g in goals:
+            gi = int(np.clip(round((g.pos[0] - x0) / spacing), 0, self.nx - 1)) * self.ny + \
+                int(np.clip(round((g.pos[1] - y0) / spacing), 0, self.ny - 1))
+            rows.append(np.array([src]))
+            cols.append(np.array([gi]))
+            w.append(np.array([g.ctg + 1e-9]))
+        graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                           shape=(n + 1, n + 1)).tocsr()
+        self.ctg = dijkstra(graph, indices=src)[:n].reshape(self.nx, self.ny)
+        self.gpos = np.array([g.pos for g in goals])
+        self.gctg = np.array([g.ctg for g in goals])
+        self.w_len = ctx.cfg.w_len
+
+    def many(self, Q: np.ndarray) -> np.ndarray:
+        """Heuristic at points Q (N, 3): bilinear grid cost-to-go, never below straight line."""
+        fx = (Q[:, 0] - self.x0) / self.h
+        fy = (Q[:, 1] - self.y0) / self.h
+        i = np.clip(fx.astype(int), 0, self.nx - 2)
+        j = np.clip(fy.astype(int), 0, self.ny - 2)
+        tx = np.clip(fx - i, 0.0, 1.0)
+        ty = np.clip(fy - j, 0.0, 1.0)
+        c = self.ctg
+        v = ((1 - tx) * (1 - ty) * c[i, j] + tx * (1 - ty) * c[i + 1, j]
+             + (1 - tx) * ty * c[i, j + 1] + tx * ty * c[i + 1, j + 1])
+        lb = np.min(self.w_len * np.linalg.norm(Q[:, None, :] - self.gpos[None, :, :], axis=2) + self.gctg, axis=1)
+        return np.maximum(v, lb)
+
+
+def _check_point(p, name: str, limits: PlatformLimits) -> np.ndarray:
+    a = np.asarray(p, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InvalidInput(f"{name} must be 3 finite ENU coordinates [m], got {p!r}")
+    if not limits.z_min_m - 1e-9 <= a[2] <= limits.z_max_m + 1e-9:
+        raise InvalidInput(f"{name} altitude {a[2]:.1f} m outside [{limits.z_min_m}, {limits.z_max_m}] m")
+    return a
+
+
+def _turn_ok(psi_a: float | np.ndarray, psi_b, max_turn: float):
+    return np.abs(_wrap(np.asarray(psi_b) - psi_a)) <= max_turn + 1e-9
+
+
+def _astar(ctx: _Ctx, start: np.ndarray, psi0: float, goals: list[_Goal], len_budget: float,
+           box: tuple[float, float, float, float], first_leg_free: bool = False, heur=None):
+    """Core SAS search. Returns (waypoints list, goal reached, expansions)."""
+    cfg, lim = ctx.cfg, ctx.lim
+    leg = cfg.leg_m
+    cell = cfg.cell_m or leg / 2.0
+    connect = cfg.connect_m or 4.0 * leg
+    nh = cfg.n_headings
+    offsets = np.linspace(-lim.max_turn_rad, lim.max_turn_rad, nh) if nh > 1 else np.zeros(1)
+    dpsi = (2 * lim.max_turn_rad / (nh - 1)) if nh > 1 else lim.max_turn_rad
+    n_bins = max(4, int(round(_TWO_PI / dpsi)))
+    if cfg.n_climb > 1 and (lim.max_climb_rad > 0 or lim.max_dive_rad > 0):
+        gammas = np.linspace(-lim.max_dive_rad, lim.max_climb_rad, cfg.n_climb)
+    else:
+        gammas = np.zeros(1)
+    off_g, gam_g = np.meshgrid(offsets, gammas, indexing="ij")
+    off_g, gam_g = off_g.ravel(), gam_g.ravel()
+    cos_g, sin_g = np.cos(gam_g), np.sin(gam_g)
+    gpos = np.array([g.pos for g in goals])
+    gctg = np.array([g.ctg for g in goals])
+    gctl = np.array([g.ctg_len for g in goals])
+    w_len = cfg.w_len
+
+    def h_euclid(Q):
+        return np.min(w_len * np.linalg.norm(Q[:, None, :] - gpos[None, :, :], axis=2) + gctg, axis=1)
+
+    h_base = heur.many if heur is not None else h_euclid
+    sin_c, sin_d = math.sin(lim.max_climb_rad), math.sin(lim.max_dive_rad)
+
+    def h_many(Q):
+        # a route climbs at most sin(gamma_max) per metre flown: length >= |dz| / sin(gamma)
+        dz = gpos[None, :, 2] - Q[:, None, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.where(dz > 0, dz / sin_c if sin_c > 0 else np.where(dz > 1e-6, np.inf, 0.0),
+                            -dz / sin_d if sin_d > 0 else np.where(dz < -1e-6, np.inf, 0.0))
+        lb = np.min(w_len * np.nan_to_num(need, nan=0.0) + gctg, axis=1)
+        return np.maximum(h_base(Q), lb)
+
+    # vertical cell finer than one leg's climb, or climbing and level successors would merge
+    gmax = max(lim.max_climb_rad, lim.max_dive_rad)
+    cell_z = min(cell, max(25.0, 0.5 * leg * math.sin(gmax))) if gammas.size > 1 else cell
+
+    def key(p, psi):
+        return (int(math.floor(p[0] / cell)), int(math.floor(p[1] / cell)),
+                int(math.floor(p[2] / cell_z)), int(math.floor((psi % _TWO_PI) / _TWO_PI * n_bins)) % n_bins)
+
+    # node arrays: position, heading, g, length so far, parent
+    P = [start]
+    PSI = [psi0]
+    G = [0.0]
+    GL = [0.0]
+    PAR = [-1]
+    scale = cfg.heuristic_scale if heur is not None else 1.0
+    h0 = float(h_many(start[None, :])[0])
+    open_heap = [(scale * h0, 0.0, 0)]  # expansion order: weighted f = g + scale * h
+    lb_heap = [(h0, 0)]                  # unweighted f = g + h, a (near) lower bound
+    best_goal = None                     # (cost, node, goal index)
+    best = {key(start, psi0): 0.0}
+    closed = set()
+    expansions = 0
+    x0, x1, y0, y1 = box
+    tol = 1.0 + cfg.optimality_tol
+    stop_at = math.inf
+    while True:
+        while lb_heap and lb_heap[0][1] in closed:
+            heapq.heappop(lb_heap)
+        if best_goal is not None and (not lb_heap or best_goal[0] <= tol * lb_heap[0][0]
+                                      or expansions >= stop_at):
+            return best_goal[1], best_goal[2], P, PAR, expansions
+        if not open_heap:
+            break
+        f, g, n = heapq.heappop(open_heap)
+        if n in closed:
+            continue
+        closed.add(n)
+        expansions += 1
+        if expansions > cfg.max_expansions:
+            if best_goal is not None:
+                return best_goal[1], best_goal[2], P, PAR, expansions
+            break
+        p, psi = P[n], PSI[n]
+        # goal connections (direct feasible leg to a goal within reach)
+        dg = np.linalg.norm(gpos - p, axis=1)
+        cand = np.nonzero((dg <= connect) | (n == 0))[0]
+        if cand.size:
+            cand = cand[(dg[cand] >= lim.min_leg_m - 1e-6) | ((n == 0) & first_leg_free)]
+        if cand.size:
+            d = gpos[cand] - p
+            psi_leg = np.arctan2(d[:, 1], d[:, 0])
+            ok = _turn_ok(psi, psi_leg, lim.max_turn_rad) & ctx.climb_ok(p, gpos[cand])
+            ok &= np.array([goals[c].psi_out is None or
+                            bool(_turn_ok(psi_leg[k], goals[c].psi_out, lim.max_turn_rad))
+                            for k, c in enumerate(cand)])
+            ok &= GL[n] + dg[cand] + gctl[cand] <= len_budget + 1e-6
+            cand = cand[ok]
+        # fan expansion
+        hd = psi + off_g
+        q = p + np.stack([leg * cos_g * np.cos(hd), leg * cos_g * np.sin(hd), leg * sin_g], axis=1)
+        keep = ((q[:, 2] >= lim.z_min_m) & (q[:, 2] <= lim.z_max_m)
+                & (q[:, 0] >= x0) & (q[:, 0] <= x1) & (q[:, 1] >= y0) & (q[:, 1] <= y1))
+        q, hd = q[keep], hd[keep]
+        nc = cand.size
+        if nc + q.shape[0] == 0:
+            continue
+        ends = np.concatenate([gpos[cand], q]) if nc else q
+        cost, length, _, _, hit = ctx.legs(np.repeat(p[None, :], ends.shape[0], axis=0), ends)
+        for k in range(nc):
+            if not hit[k]:
+                gg = g + cost[k] + gctg[cand[k]]
+                if best_goal is None:
+                    stop_at = expansions * (1.0 + cfg.extra_expansions) + 200
+                if best_goal is None or gg < best_goal[0]:
+                    best_goal = (gg, n, int(cand[k]))
+        if q.shape[0] == 0:
+            continue
+        cost, length, hit = cost[nc:], length[nc:], hit[nc:]
+        gl = GL[n] + length
+        dist_lb = np.min(np.linalg.norm(q[:, None, :] - gpos[None, :, :], axis=2) + gctl, axis=1)
+        ok = (~hit) & (gl + dist_lb <= len_budget + 1e-6)
+        if not np.any(ok):
+            continue
+        idx = np.nonzero(ok)[0]
+        hq = h_many(q[idx])
+        for t, k in enumerate(idx):
+            gk = g + cost[k]
+            qk = q[k]
+            kk = key(qk, hd[k])
+            if best.get(kk, math.inf) <= gk:
+                continue
+            best[kk] = gk
+            P.append(qk)
+            PSI.append(float(hd[k]))
+            G.append(gk)
+            GL.append(float(gl[k]))
+            PAR.append(n)
+            heapq.heappush(open_heap, (gk + scale * hq[t], gk, len(P) - 1))
+            heapq.heappush(lb_heap, (gk + hq[t], len(P) - 1))
+    raise Unreachable(
+        f"no feasible route found after {expansions} expansions (no-fly zones, turn/climb limits,"
+        f" altitude band or max route length {len_budget:.0f} m block every path)")
+
+
+def _trace(n: int, P, PAR) -> list[np.ndarray]:
+    out = []
+    while n >= 0:
+        out.append(P[n])
+        n = PAR[n]
+    return out[::-1]
+
+
+def _segments_feasible(ctx: _Ctx, a: np.ndarray, b: np.ndarray, free_short: np.ndarray | None = None):
+    """Min-leg, climb and no-fly feasibility of segments a->b (S, 3); returns ok and costs."""
+    d = b - a
+    length = np.linalg.norm(d, axis=1)
+    ok = ctx.climb_ok(a, b) & (length >= ctx.lim.min_leg_m - 1e-6)
+    if free_short is not None:
+        ok |= free_short & ctx.climb_ok(a, b)
+    cost = np.full(a.shape[0], math.inf)
+    if np.any(ok):
+        c, *_, hit = ctx.legs(a[ok], b[ok])
+        c[hit] = math.inf
+        cost[ok] = c
+    return cost
+
+
+def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, first_free: bool) -> np.ndarray:
+    """Greedy shortcut: from each kept waypoint jump to the farthest one reachable by a
+    feasible direct leg that is not dearer than the sub-path it replaces."""
+    lim = ctx.lim
+    K = W.shape[0]
+    if K <= 2:
+        return W
+    leg_cost = _segments_feasible(ctx, W[:-1], W[1:], free_short=np.arange(K - 1) == 0 if first_free else None)
+    cum = np.concatenate([[0.0], np.cumsum(leg_cost)])
+    kept = [0]
+    i = 0
+    psi_prev = psi_in
+    while i < K - 1:
+        js = np.arange(i + 2, K)
+        best_j = i + 1
+        if js.size:
+            a = np.repeat(W[i][None, :], js.size, axis=0)
+            b = W[js]
+            d = b - a
+            psi_ij = np.arctan2(d[:, 1], d[:, 0])
+            ok = _turn_ok(psi_prev, psi_ij, lim.max_turn_rad)
+            # turn at the landing waypoint onto the next (kept, original) leg
+            nxt = np.empty(js.size)
+            for k, j in enumerate(js):
+                if j < K - 1:
+                    dn = W[j + 1] - W[j]
+                    nxt[k] = math.atan2(dn[1], dn[0])
+                else:
+                    nxt[k] = psi_ij[k] if psi_out is None else psi_out
+            ok &= _turn_ok(psi_ij, nxt, lim.max_turn_rad)
+            if np.any(ok):
+                free = np.full(int(ok.sum()), first_free and i == 0)
+                c = _segments_feasible(ctx, a[ok], b[ok], free_short=free)
+                sub = cum[js[ok]] - cum[i]
+                good = c <= sub + 1e-9
+                if np.any(good):
+                    best_j = int(js[ok][np.nonzero(good)[0][-1]])
+        kept.append(best_j)
+        d = W[best_j] - W[i]
+        psi_prev = math.atan2(d[1], d[0])
+        i = best_j
+    return W[kept]
+
+
+_DIRS = np.array([[math.cos(a), math.sin(a), 0.0] for a in np.linspace(0, _TWO_PI, 8, endpoint=False)])
+
+
+def _turn_violations(W: np.ndarray, psi_in: float, psi_out: float | None, max_turn: float) -> np.ndarray:
+    """Bool (K,): heading change at waypoint k exceeds the limit (k=0 vs psi_in, K-1 vs psi_out)."""
+    d = np.diff(W, axis=0)
+    psi = np.arctan2(d[:, 1], d[:, 0])
+    seq = np.concatenate([[psi_in], psi, [psi[-1] if psi_out is None else psi_out]])
+    return np.abs(_wrap(np.diff(seq))) > max_turn + 1e-9
+
+
+def _refine(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, first_free: bool,
+            step0: float, step_min: float, max_sweeps: int = 2) -> np.ndarray:
+    """Local descent on interior waypoints (horizontal moves, altitude kept).
+
+    Waypoints of one parity move together (their cost terms are independent given the
+    other parity); moves that break a turn limit are reverted until the route is valid.
+    """
+    lim = ctx.lim
+    W = W.copy()
+    K = W.shape[0]
+    if K <= 2:
+        return W
+    step = step0
+    sweeps = 0
+    while step >= step_min:
+        moved_any = False
+        for parity in (1, 2):
+            ks = np.arange(parity, K - 1, 2)
+            if ks.size == 0:
+                continue
+            m = ks.size
+            cand = W[ks][:, None, :] + step * _DIRS[None, :, :]  # (m, 8, 3)
+            cand = np.concatenate([W[ks][:, None, :], cand], axis=1)  # option 0 = stay
+            a0 = np.repeat(W[ks - 1][:, None, :], 9, axis=1)
+            b1 = np.repeat(W[ks + 1][:, None, :], 9, axis=1)
+            free_in = np.repeat(((ks - 1 == 0) & first_free)[:, None], 9, axis=1)
+            A = np.concatenate([a0.reshape(-1, 3), cand.reshape(-1, 3)])
+            B = np.concatenate([cand.reshape(-1, 3), b1.reshape(-1, 3)])
+            free = np.concatenate([free_in.ravel(), np.zeros(m * 9, dtype=bool)])
+            c = _segments_feasible(ctx, A, B, free_short=free)
+            tot = (c[:m * 9] + c[m * 9:]).reshape(m, 9)
+            # local turn at the moved point itself
+            din = cand - a0
+            dout = b1 - cand
+            tturn = np.abs(_wrap(np.arctan2(dout[..., 1], dout[..., 0]) - np.arctan2(din[..., 1], din[..., 0])))
+            tot = np.where(tturn <= lim.max_turn_rad + 1e-9, tot, np.inf)
+            tot[:, 0] = np.minimum(tot[:, 0], (c[:m * 9] + c[m * 9:]).reshape(m, 9)[:, 0])
+            best = np.argmin(tot, axis=1)
+            gain = tot[np.arange(m), 0] - tot[np.arange(m), best]
+            move = (best > 0) & (gain > 1e-9)
+            if not np.any(move):
+                continue
+            trial = W.copy()
+            trial[ks[move]] = cand[np.nonzero(move)[0], best[move]]
+            moved = set(ks[move].tolist())
+            while moved:
+                bad = np.nonzero(_turn_violations(trial, psi_in, psi_out, lim.max_turn_rad))[0]
+                culprits = {k for b in bad for k in (b - 1, b, b + 1) if k in moved}
+                if not culprits:
+                    break
+                for k in culprits:
+                    trial[k] = W[k]
+                    moved.discard(k)
+            if moved:
+                W = trial
+                moved_any = True
+        sweeps += 1
+        if not moved_any or sweeps >= max_sweeps:
+            step /= 2.0
+            sweeps = 0
+    return W
+
+
+def _make_route(ctx: _Ctx, W: np.ndarray, psi0: float, psi_goal: float | None, *, partial: bool,
+                expansions: int, reuse: str, cache=None) -> Route:
+    cost, length, high, expo, _ = ctx.legs(W[:-1], W[1:], exact=True)
+    L = float(length.sum())
+    X = float(expo.sum())
+    return Route(W.copy(), length, expo, high, L, float(high.sum()), X,
+                 float(ctx.cfg.w_len * L + ctx.cfg.w_threat * X), float(psi0),
+                 None if psi_goal is None else float(psi_goal), partial, expansions, reuse, cache)
+
+
+def _box(start, goal, cfg: PlannerConfig, extra: Sequence[np.ndarray] = ()):
+    pts = np.array([start, goal, *extra])
+    dist = float(np.linalg.norm(goal[:2] - start[:2]))
+    pad = cfg.pad_m if cfg.pad_m is not None else max(0.3 * dist, 4.0 * cfg.leg_m)
+    return (pts[:, 0].min() - pad, pts[:, 0].max() + pad, pts[:, 1].min() - pad, pts[:, 1].max() + pad)
+
+
+def _validate_common(field: ThreatField, limits: PlatformLimits, cfg: PlannerConfig) -> None:
+    if not isinstance(field, ThreatField):
+        raise InvalidInput(f"field must be a ThreatField, got {type(field).__name__}")
+    if cfg.leg_m < limits.min_leg_m:
+        raise InvalidInput(f"PlannerConfig.leg_m {cfg.leg_m} m is below the minimum leg {limits.min_leg_m} m")
+
+
+def _post(ctx: _Ctx, W: np.ndarray, psi0: float, psi_goal: float | None, first_free: bool) -> np.ndarray:
+    cfg = ctx.cfg
+    if cfg.smooth:
+        W = _smooth(ctx, W, psi0, psi_goal, first_free)
+    if cfg.refine:
+        W = _refine(ctx, W, psi0, psi_goal, first_free, cfg.leg_m / 4.0, cfg.leg_m / 32.0)
+        if cfg.smooth:
+            W = _smooth(ctx, W, psi0, psi_goal, first_free)
+    return W
+
+
+def plan_route(field: ThreatField, start_pos: Sequence[float], start_heading_rad: float,
+               goal_pos: Sequence[float], limits: PlatformLimits = PlatformLimits(),
+               config: PlannerConfig = PlannerConfig(), *, goal_heading_rad: float | None = None,
+               jam_factors: Mapping[str, float] | None = None, _heuristic=None) -> Route:
+    """Plan a threat-avoiding route with sparse A*.
+
+    Parameters
+    ----------
+    field : threats (ENU [m]).
+    start_pos, goal_pos : (3,) ENU [m]; both inside the altitude band.
+    start_heading_rad : current heading [rad], 0 = east, CCW.
+    limits : platform limits; config : search/cost settings.
+    goal_heading_rad : optional approach heading at the goal [rad].
+    jam_factors : radar id -> detection-range factor (jamming hook).
+
+    Returns
+    -------
+    Route
+
+    Raises
+    ------
+    InvalidInput, StartInNoFlyZone, GoalInNoFlyZone, Unreachable
+    """
+    _validate_common(field, limits, config)
+    s = _check_point(start_pos, "start_pos", limits)
+    g = _check_point(goal_pos, "goal_pos", limits)
+    if not math.isfinite(start_heading_rad):
+        raise InvalidInput(f"start_heading_rad must be finite, got {start_heading_rad!r}")
+    if field.points_in_no_fly(s[None, :])[0]:
+        raise StartInNoFlyZone(f"start {s.tolist()} lies inside a no-fly zone")
+    if field.points_in_no_fly(g[None, :])[0]:
+        raise GoalInNoFlyZone(f"goal {g.tolist()} lies inside a no-fly zone")
+    if np.linalg.norm(g - s) > limits.max_route_m:
+        raise Unreachable(f"goal is {np.linalg.norm(g - s):.0f} m away, beyond max_route_m {limits.max_route_m:.0f} m")
+    ctx = _Ctx(field, config, limits, jam_factors)
+    goals = [_Goal(g, 0.0, 0.0, goal_heading_rad, -1)]
+    box = _box(s, g, config)
+    heur = _heuristic
+    if heur is None and config.heuristic == "grid":
+        heur = _GridHeuristic(ctx, box, goals, 0.5 * (s[2] + g[2]), config.heuristic_grid_m or config.leg_m / 2.0,
+                              config.heuristic_scale)
+    n, gi, P, PAR, exp = _astar(ctx, s, float(start_heading_rad), goals, limits.max_route_m, box, heur=heur)
+    W = np.array(_trace(n, P, PAR) + [g])
+    W = _post(ctx, W, float(start_heading_rad), goal_heading_rad, False)
+    route = _make_route(ctx, W, start_heading_rad, goal_heading_rad, partial=False, expansions=exp,
+                        reuse="scratch", cache=_Cache(field, heur))
+    if route.length_m > limits.max_route_m + 1e-6:
+        raise Unreachable(f"best route is {route.length_m:.0f} m, beyond max_route_m {limits.max_route_m:.0f} m")
+    return route
+
+
+def _added_threats(old: ThreatField, new: ThreatField) -> ThreatField | None:
+    """The threats ``new`` adds to ``old`` if ``new`` is ``old`` plus appended threats, else None."""
+    parts = []
+    for name in ("radars", "weapons", "no_fly", "weather"):
+        a, b = getattr(old, name), getattr(new, name)
+        if len(b) < len(a):
+            return None
+        try:
+            if any(x is not y and x != y for x, y in zip(a, b)):
+                return None
+        except ValueError:  # array-valued fields compare elementwise: treat as changed
+            return None
+        parts.append(b[len(a):])
+    if old.sample_m != new.sample_m:
+        return None
+    rad = tuple(replace(r, id=r.id or f"radar{len(old.radars) + i}") for i, r in enumerate(parts[0]))
+    return ThreatField(rad, parts[1], (), parts[3], new.sample_m)
+
+
+def replan(previous: Route, field: ThreatField, position: Sequence[float], heading_rad: float,
+           limits: PlatformLimits = PlatformLimits(), config: PlannerConfig = PlannerConfig(), *,
+           jam_factors: Mapping[str, float] | None = None, flown_m: float = 0.0,
+           previous_field: ThreatField | None = None, affected_tol: float = 1e-6) -> Route:
+    """Re-plan from the current state with an updated threat field, reusing the old route.
+
+    Parameters
+    ----------
+    previous : the route being flown (its goal and approach heading are kept).
+    field : the updated threats.
+    position : current ENU position [m] (assumed near the old route's current leg).
+    heading_rad : current heading [rad].
+    flown_m : length already flown since ``previous`` was planned [m], counted against
+        ``limits.max_route_m``.
+    previous_field : the field ``previous`` was planned on; by default the one remembered in
+        ``previous.search_cache``. Where the new field's density exceeds the old one along
+        the route marks the part to repair; without an old field, whole legs whose exposure
+        rose are repaired.
+    affected_tol : relative exposure increase marking a leg as affected (no old field).
+
+    Returns
+    -------
+    Route with ``reuse`` = ``"kept"``, ``"repaired"`` or ``"scratch"``.
+    """
+    _validate_common(field, limits, config)
+    p = _check_point(position, "position", limits)
+    if not math.isfinite(heading_rad):
+        raise InvalidInput(f"heading_rad must be finite, got {heading_rad!r}")
+    if field.points_in_no_fly(p[None, :])[0]:
+        raise StartInNoFlyZone(f"current position {p.tolist()} lies inside a no-fly zone")
+    W_old = np.asarray(previous.waypoints, dtype=float)
+    goal = W_old[-1]
+    if field.points_in_no_fly(goal[None, :])[0]:
+        raise GoalInNoFlyZone(f"goal {goal.tolist()} lies inside a (new) no-fly zone")
+    budget = limits.max_route_m - flown_m
+    ctx = _Ctx(field, config, limits, jam_factors)
+    psi_goal = previous.goal_heading_rad
+
+    # locate the leg being flown: nearest leg by point-to-segment distance
+    a, b = W_old[:-1], W_old[1:]
+    d = b - a
+    t = np.clip(np.sum((p - a) * d, axis=1) / np.maximum(np.sum(d * d, axis=1), 1e-12), 0.0, 1.0)
+    m = int(np.argmin(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
+    skip = 1
+    if np.linalg.norm(W_old[m + 1] - p) < 1e-6 and m + 2 < W_old.shape[0]:
+        skip = 2  # exactly at a waypoint: the next leg is the one to fly
+    rem = np.vstack([p[None, :], W_old[m + skip:]])
+    cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=True)
+    d0 = rem[1] - rem[0]
+    heading_ok = bool(_turn_ok(heading_rad, math.atan2(d0[1], d0[0]), limits.max_turn_rad))
+    partial = bool(length[0] < limits.min_leg_m - 1e-6)
+    cum = np.concatenate([[0.0], np.cumsum(length)])
+
+    # where along the remaining route did the threat get worse? compare densities of the
+    # old and new fields at the integration samples (or whole legs without an old field)
+    old_field = previous_field
+    if old_field is None and isinstance(previous.search_cache, _Cache):
+        old_field = previous.search_cache.field
+    if old_field is not None:
+        ds = field.sample_m
+        n_s = np.maximum(1, np.ceil(length / ds).astype(int))
+        leg_of = np.repeat(np.arange(length.size), n_s)
+        k = np.arange(leg_of.size) - np.repeat(np.cumsum(n_s) - n_s, n_s)
+        frac = (k + 0.5) / n_s[leg_of]
+        pts = rem[leg_of] + frac[:, None] * (rem[leg_of + 1] - rem[leg_of])
+        arc = cum[leg_of] + frac * length[leg_of]
+        extra = _added_threats(old_field, field)
+        if extra is not None:
+            # the new field is the old one plus pop-ups: only their density can be new
+            worse = extra.density(pts, config.rcs_m2, {k: v for k, v in (jam_factors or {}).items()
+                                                       if k in extra.radar_ids}) > 1e-9
+        else:
+            old_ranges = old_field.radar_ranges(config.rcs_m2, jam_factors)
+            worse = field.density(pts, radar_ranges=ctx.ranges) > old_field.density(pts, radar_ranges=old_ranges) + 1e-9
+        arcs = list(arc[worse])
+    else:
+        k0 = m + skip - 1
+        old_expo = np.concatenate([[previous.leg_threat[k0] * length[0] / max(float(previous.leg_length_m[k0]), 1e-9)],
+                                   previous.leg_threat[k0 + 1:]])
+        arcs = [x for kk in np.nonzero(expo > old_expo * (1 + affected_tol) + 1e-9)[0] for x in (cum[kk], cum[kk + 1])]
+    arcs += [x for kk in np.nonzero(hit)[0] for x in (cum[kk], cum[kk + 1])]
+    if not arcs and heading_ok and cum[-1] <= budget + 1e-6:
+        return _make_route(ctx, rem, heading_rad, psi_goal, partial=partial, expansions=0, reuse="kept",
+                           cache=_Cache(field, None))
+
+    glob = None
+    try:
+        if not heading_ok:
+            raise Unreachable("current heading incompatible with the old route")
+        if not arcs:
+            raise Unreachable("old route too long for the remaining budget")
+        leg_psi = np.arctan2(rem[1:, 1] - rem[:-1, 1], rem[1:, 0] - rem[:-1, 0])
+        margin = config.replan_margin_legs * config.leg_m
+        # detour start X: a point on the route one leg before the first worse sample;
+        # snapped back to the leg's start when the kept piece would be shorter than a leg
+        s_a = max(0.0, min(arcs) - margin)
+        ka = min(int(np.searchsorted(cum, s_a, side="right")) - 1, length.size - 1)
+        if s_a - cum[ka] < limits.min_leg_m:
+            s_a = cum[ka]
+        if s_a == cum[ka]:
+            prefix = rem[:ka]
+            x_pos = rem[ka]
+            x_psi = float(heading_rad) if ka == 0 else float(leg_psi[ka - 1])
+        else:
+            x_pos = rem[ka] + (s_a - cum[ka]) / length[ka] * (rem[ka + 1] - rem[ka])
+            prefix = rem[:ka + 1]
+            x_psi = float(leg_psi[ka])
+        free = ka == 0 and s_a == 0.0 and partial
+        # rejoin candidates: a point one leg after the last worse sample, then the next waypoints
+        s_b = min(cum[-1], max(arcs) + margin)
+        kb = min(int(np.searchsorted(cum, s_b, side="right")) - 1, length.size - 1)
+        cands = []  # (pos, index of first tail waypoint, psi_out)
+        if cum[kb + 1] - s_b >= limits.min_leg_m and s_b > cum[kb]:
+            y = rem[kb] + (s_b - cum[kb]) / length[kb] * (rem[kb + 1] - rem[kb])
+            cands.append((y, kb + 1, float(leg_psi[kb])))
+        for j in range(kb + 1, min(kb + 4, rem.shape[0])):
+            psi_o = float(leg_psi[j]) if j < length.size else psi_goal
+            cands.append((rem[j], j + 1, psi_o))
+        if rem.shape[0] - 1 > kb + 3:
+            cands.append((rem[-1], rem.shape[0], psi_goal))
+        # cost-to-go of each candidate along the old route (first piece costed on the new field)
+        firsts = [(c[0], rem[c[1]]) for c in cands if c[1] < rem.shape[0] and np.linalg.norm(rem[c[1]] - c[0]) > 0]
+        suffix_cost = np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])
+        suffix_len = np.concatenate([np.cumsum(length[::-1])[::-1], [0.0]])
+        if firsts:
+            pc, pl, *_ = ctx.legs(np.array([f[0] for f in firsts]), np.array([f[1] for f in firsts]), exact=True)
+        goals, tails, q = [], [], 0
+        for pos_c, j1, psi_o in cands:
+            if j1 < rem.shape[0] and np.linalg.norm(rem[j1] - pos_c) > 0:
+                c0, l0 = float(pc[q]), float(pl[q])
+                q += 1
+                ctg, ctl = c0 + suffix_cost[j1], l0 + suffix_len[j1]
+            else:
+                ctg, ctl = 0.0, 0.0
+            if np.linalg.norm(pos_c - x_pos) < 1e-6:
+                continue
+            goals.append(_Goal(np.asarray(pos_c, dtype=float), float(ctg), float(ctl), psi_o, len(tails)))
+            tails.append(rem[j1:])
+        prefix_len = float(np.sum(np.linalg.norm(np.diff(np.vstack([prefix, x_pos[None, :]]), axis=0), axis=1)))
+        pad = config.pad_m or max(config.replan_pad_legs * config.leg_m, max(arcs) - min(arcs))
+        box = _box(x_pos, goals[0].pos, replace(config, pad_m=pad),
+                   [g.pos for g in goals[:-1] if np.linalg.norm(g.pos - x_pos) < 8 * margin])
+        # keep the search local: only rejoin points inside the box (the first always is)
+        goals = [g for g in goals if box[0] <= g.pos[0] <= box[1] and box[2] <= g.pos[1] <= box[3]]
+        heur = None
+        if config.heuristic == "grid":
+            heur = _GridHeuristic(ctx, box, goals, float(x_pos[2]), config.heuristic_grid_m or config.leg_m / 2.0,
+                                  config.heuristic_scale)
+        n, gi, P, PAR, exp = _astar(ctx, x_pos, x_psi, goals, budget - prefix_len, box,
+                                    first_leg_free=free, heur=heur)
+        detour = np.array(_trace(n, P, PAR) + [goals[gi].pos])
+        detour = _post(ctx if config.replan_refine else _Ctx(field, replace(config, refine=False), limits, jam_factors),
+                       detour, x_psi, goals[gi].psi_out, free)
+        W = np.vstack([prefix, detour, tails[goals[gi].index]])
+        route = _make_route(ctx, W, heading_rad, psi_goal,
+                            partial=bool(np.linalg.norm(W[1] - W[0]) < limits.min_leg_m - 1e-6),
+                            expansions=exp, reuse="repaired", cache=_Cache(field, None))
+        # Quality check. Threats were added, so the old remaining cost on the old field is
+        # about a lower bound of the new optimum: a repair within the tolerance of it is
+        # accepted at once. Otherwise compare with the new field's grid cost-to-go from here
+        # (the heuristic a fresh plan would build; the fallback reuses it).
+        k0 = m + skip - 1
+        old_rem = float(config.w_len * cum[-1] + config.w_threat * (
+            previous.leg_threat[k0] * length[0] / max(float(previous.leg_length_m[k0]), 1e-9)
+            + previous.leg_threat[k0 + 1:].sum()))
+        good = route.total_cost <= (1.0 + config.replan_accept) * old_rem
+        if not good:
+            glob = _GridHeuristic(ctx, _box(p, goal, config), [_Goal(goal, 0.0, 0.0, psi_goal, -1)], float(p[2]),
+                                  config.heuristic_grid_m or config.leg_m / 2.0, config.heuristic_scale)
+            good = route.total_cost <= (1.0 + config.replan_accept) * float(glob.many(p[None, :])[0])
+        if good and route.length_m <= budget + 1e-6 and not route_violations(route, field, replace(limits, max_route_m=budget)):
+            return route
+    except Unreachable:
+        pass
+    fresh = plan_route(field, p, heading_rad, goal, replace(limits, max_route_m=budget), config,
+                       goal_heading_rad=psi_goal, jam_factors=jam_factors,
+                       _heuristic=glob if config.heuristic == "grid" and glob is not None else None)
+    return fresh
+
+
+def route_violations(route: Route, field: ThreatField, limits: PlatformLimits) -> list[str]:
+    """Human-readable list of constraint violations of ``route`` (empty when valid)."""
+    W = np.asarray(route.waypoints, dtype=float)
+    out: list[str] = []
+    d = np.diff(W, axis=0)
+    L = np.linalg.norm(d, axis=1)
+    for k, l in enumerate(L):
+        if l < limits.min_leg_m - 1e-6 and not (k == 0 and route.partial_first_leg):
+            out.append(f"leg {k} is {l:.1f} m < min leg {limits.min_leg_m} m")
+    psi = np.arctan2(d[:, 1], d[:, 0])
+    seq = np.concatenate([[route.start_heading_rad], psi] +
+                         ([[route.goal_heading_rad]] if route.goal_heading_rad is not None else []))
+    turns = np.abs(_wrap(np.diff(seq)))
+    for k, tr in enumerate(turns):
+        if tr > limits.max_turn_rad + 1e-9:
+            out.append(f"turn {k} is {math.degrees(tr):.2f} deg > max {math.degrees(limits.max_turn_rad):.2f} deg")
+    gam = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1]))
+    for k, gm in enumerate(gam):
+        if gm > limits.max_climb_rad + 1e-9 or gm < -limits.max_dive_rad - 1e-9:
+            out.append(f"leg {k} flight-path angle {math.degrees(gm):.2f} deg outside limits")
+    if np.any(W[:, 2] < limits.z_min_m - 1e-6) or np.any(W[:, 2] > limits.z_max_m + 1e-6):
+        out.append("a waypoint is outside the altitude band")
+    if L.sum() > limits.max_route_m + 1e-6:
+        out.append(f"route length {L.sum():.0f} m > max {limits.max_route_m:.0f} m")
+    if np.any(field.segments_hit_no_fly(W[:-1], W[1:])):
+        out.append("a leg enters a no-fly zone")
+    return out

@@ -1,0 +1,462 @@
+"""Threat descriptions and vectorised threat evaluation along paths (ENU metres).
+
+Frame: local ENU about the scenario origin, ``x`` east, ``y`` north, ``z`` up [m]; the
+ground is the plane ``z = 0`` (so ``z`` is height above ground for the radar horizon).
+
+Threat cost model (one scalar *cost density* rho >= 0 [1/1], summed over threats):
+
+* :class:`Radar` -- detection range from the radar equation's R^4 law,
+  ``R = R_ref * (rcs / rcs_ref) ** 0.25 * jam_factor``, optionally capped by the 4/3-earth
+  radar horizon ``sqrt(2 k Re h_radar) + sqrt(2 k Re h_target)``. Inside the slant range
+  ``d < R`` the density is ``weight * (1 - (d / R)**2)`` (largest over the radar, zero at
+  the edge of cover, so it is continuous there); outside it is 0.
+* :class:`WeaponSite` -- engagement envelope ``r_min <= d_h <= r_max`` (horizontal range)
+  and ``z <= alt_max``; inside, ``weight * pk_per_shot * (1 - (d_h / r_max)**2)``.
+* :class:`WeatherZone` -- polygon or circle with an altitude band; inside, ``weight``.
+* :class:`NoFlyZone` -- polygon prism; *hard*: it contributes no density, routes must not
+  enter it (:meth:`ThreatField.segments_hit_no_fly` is an exact geometric test).
+
+Path quantities (paper eqs. 1-2 use ``L`` and ``L_h``): length ``L`` [m]; high-threat length
+``L_h`` [m] = length where rho > 0 (inside any radar cover, weapon envelope or bad weather);
+exposure = integral of rho along the path [m]. Integrals use the midpoint rule on
+sub-segments no longer than ``sample_m``; the planner, the grid reference and
+:meth:`ThreatField.evaluate_path` all call the same :meth:`ThreatField.segment_costs`, so
+they are compared on the same cost integral.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .errors import InvalidInput
+
+EARTH_RADIUS_M = 6_371_000.0
+K_REFRACTION = 4.0 / 3.0  # standard-atmosphere effective earth radius factor
+
+
+def _vec3(v, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InvalidInput(f"{name} must be 3 finite ENU coordinates [m], got {v!r}")
+    return a
+
+
+def _polygon(poly, name: str) -> np.ndarray:
+    p = np.asarray(poly, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3 or not np.all(np.isfinite(p)):
+        raise InvalidInput(f"{name} polygon must be (M>=3, 2) finite xy [m], got shape {p.shape}")
+    return p
+
+
+def _positive(x: float, name: str, allow_zero: bool = False) -> float:
+    x = float(x)
+    if not math.isfinite(x) or x < 0.0 or (x == 0.0 and not allow_zero):
+        raise InvalidInput(f"{name} must be {'>= 0' if allow_zero else '> 0'} and finite, got {x!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class Radar:
+    """Search/track radar.
+
+    Attributes
+    ----------
+    pos_enu_m : (3,) ENU position of the antenna [m].
+    detect_range_ref_m : detection range against ``rcs_ref_m2`` with no jamming [m].
+    rcs_ref_m2 : reference radar cross-section [m^2].
+    weight : peak cost density at the radar [1].
+    use_horizon : if True, cap the range at the 4/3-earth radar horizon.
+    id : unique name (keys of ``jam_factors``); ``""`` means ``"radar<index>"``.
+    """
+
+    pos_enu_m: Sequence[float]
+    detect_range_ref_m: float
+    rcs_ref_m2: float = 1.0
+    weight: float = 1.0
+    use_horizon: bool = False
+    id: str = ""
+
+    def __post_init__(self) -> None:
+        _vec3(self.pos_enu_m, "Radar.pos_enu_m")
+        _positive(self.detect_range_ref_m, "Radar.detect_range_ref_m")
+        _positive(self.rcs_ref_m2, "Radar.rcs_ref_m2")
+        _positive(self.weight, "Radar.weight", allow_zero=True)
+
+    def detection_range_m(self, rcs_m2: float, jam_factor: float = 1.0) -> float:
+        """Free-space detection range [m]: ``R_ref (rcs/rcs_ref)^(1/4) jam_factor`` (R^4 law)."""
+        return float(self.detect_range_ref_m * (rcs_m2 / self.rcs_ref_m2) ** 0.25 * jam_factor)
+
+
+@dataclass(frozen=True)
+class WeaponSite:
+    """Surface-to-air weapon site.
+
+    Attributes
+    ----------
+    pos_enu_m : (3,) ENU position [m].
+    r_min_m, r_max_m : horizontal engagement range limits [m].
+    alt_max_m : highest target height it can engage [m] (ENU ``z``).
+    pk_per_shot : kill probability per shot [0..1].
+    weight : density scale [1]; density peaks at ``weight * pk_per_shot``.
+    id : name.
+    """
+
+    pos_enu_m: Sequence[float]
+    r_min_m: float
+    r_max_m: float
+    alt_max_m: float
+    pk_per_shot: float
+    weight: float = 1.0
+    id: str = ""
+
+    def __post_init__(self) -> None:
+        _vec3(self.pos_enu_m, "WeaponSite.pos_enu_m")
+        _positive(self.r_min_m, "WeaponSite.r_min_m", allow_zero=True)
+        _positive(self.r_max_m, "WeaponSite.r_max_m")
+        if self.r_min_m >= self.r_max_m:
+            raise InvalidInput(f"WeaponSite r_min_m {self.r_min_m} must be < r_max_m {self.r_max_m}")
+        if not (0.0 <= self.pk_per_shot <= 1.0):
+            raise InvalidInput(f"WeaponSite.pk_per_shot must be in [0, 1], got {self.pk_per_shot}")
+        _positive(self.weight, "WeaponSite.weight", allow_zero=True)
+
+
+@dataclass(frozen=True)
+class NoFlyZone:
+    """Hard no-fly prism: polygon ``polygon_xy`` (M, 2) [m] between ``z_min_m`` and ``z_max_m``."""
+
+    polygon_xy: Sequence[Sequence[float]]
+    z_min_m: float = -math.inf
+    z_max_m: float = math.inf
+    id: str = ""
+
+    def __post_init__(self) -> None:
+        _polygon(self.polygon_xy, "NoFlyZone")
+        if not self.z_min_m < self.z_max_m:
+            raise InvalidInput(f"NoFlyZone z_min_m {self.z_min_m} must be < z_max_m {self.z_max_m}")
+
+
+@dataclass(frozen=True)
+class WeatherZone:
+    """Bad-weather volume: a polygon ``polygon_xy`` or a circle (``center_xy``, ``radius_m``),
+    between ``z_min_m`` and ``z_max_m`` [m]; uniform cost density ``weight`` inside."""
+
+    z_min_m: float
+    z_max_m: float
+    polygon_xy: Sequence[Sequence[float]] | None = None
+    center_xy: Sequence[float] | None = None
+    radius_m: float | None = None
+    weight: float = 0.5
+    id: str = ""
+
+    def __post_init__(self) -> None:
+        if (self.polygon_xy is None) == (self.center_xy is None):
+            raise InvalidInput("WeatherZone needs exactly one of polygon_xy or center_xy+radius_m")
+        if self.polygon_xy is not None:
+            _polygon(self.polygon_xy, "WeatherZone")
+        else:
+            c = np.asarray(self.center_xy, dtype=float).reshape(-1)
+            if c.shape != (2,) or self.radius_m is None:
+                raise InvalidInput("WeatherZone circle needs center_xy (2,) and radius_m")
+            _positive(self.radius_m, "WeatherZone.radius_m")
+        if not self.z_min_m < self.z_max_m:
+            raise InvalidInput(f"WeatherZone z_min_m {self.z_min_m} must be < z_max_m {self.z_max_m}")
+        _positive(self.weight, "WeatherZone.weight", allow_zero=True)
+
+
+@dataclass(frozen=True, eq=False)
+class PathCost:
+    """Threat evaluation of a polyline.
+
+    Attributes
+    ----------
+    length_m : total length ``L`` [m].
+    high_threat_length_m : length inside high-threat areas ``L_h`` (rho > 0) [m].
+    exposure : integral of the cost density along the path [m].
+    enters_no_fly : True if any leg enters a no-fly zone.
+    leg_length_m, leg_high_threat_m, leg_exposure : per-leg values, shape (K-1,).
+    """
+
+    length_m: float
+    high_threat_length_m: float
+    exposure: float
+    enters_no_fly: bool
+    leg_length_m: np.ndarray
+    leg_high_threat_m: np.ndarray
+    leg_exposure: np.ndarray
+
+
+def points_in_polygon(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd point-in-polygon test, vectorised over points ``xy`` (N, 2) -> bool (N,)."""
+    return _pip(xy, _edges(poly))
+
+
+def _edges(poly: np.ndarray) -> tuple:
+    """Polygon edges (x1, y1, x2, y2) and the inverse slope used by the crossing test."""
+    x1, y1 = poly[:, 0], poly[:, 1]
+    x2, y2 = np.roll(x1, -1), np.roll(y1, -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = np.where(y2 != y1, (x2 - x1) / (y2 - y1), 0.0)
+    return x1, y1, x2, y2, inv
+
+
+def _pip(xy: np.ndarray, e: tuple) -> np.ndarray:
+    x1, y1, x2, y2, inv = e
+    x = xy[:, 0:1]
+    y = xy[:, 1:2]
+    straddle = (y1 > y) != (y2 > y)
+    crossings = straddle & (x < x1 + (y - y1) * inv)
+    return (np.count_nonzero(crossings, axis=1) % 2) == 1
+
+
+def _segments_cross_polygon(a: np.ndarray, b: np.ndarray, e: tuple) -> np.ndarray:
+    """True where 2-D segment a->b (S, 2) touches or crosses any polygon edge (conservative)."""
+    px, py, qx, qy, _ = e
+    ax, ay = a[:, 0:1], a[:, 1:2]
+    bx, by = b[:, 0:1], b[:, 1:2]
+    ux, uy = bx - ax, by - ay
+    o1 = ux * (py - ay) - uy * (px - ax)
+    o2 = ux * (qy - ay) - uy * (qx - ax)
+    vx, vy = qx - px, qy - py
+    o3 = vx * (ay - py) - vy * (ax - px)
+    o4 = vx * (by - py) - vy * (bx - px)
+    hit = (o1 * o2 <= 0.0) & (o3 * o4 <= 0.0)
+    # Collinear but disjoint segments also give all-zero orientations: reject by bounding boxes.
+    box = ((np.minimum(ax, bx) <= np.maximum(px, qx)) & (np.minimum(px, qx) <= np.maximum(ax, bx))
+           & (np.minimum(ay, by) <= np.maximum(py, qy)) & (np.minimum(py, qy) <= np.maximum(ay, by)))
+    return np.any(hit & box, axis=1)
+
+
+@dataclass(frozen=True)
+class ThreatField:
+    """The threat world: radars, weapon sites, no-fly zones, weather zones.
+
+    Attributes
+    ----------
+    radars, weapons, no_fly, weather : tuples of the threat dataclasses.
+    sample_m : longest sub-segment of the midpoint-rule integration [m].
+
+    Notes
+    -----
+    Immutable; :meth:`with_added` returns a new field (e.g. with a pop-up threat).
+    """
+
+    radars: tuple[Radar, ...] = ()
+    weapons: tuple[WeaponSite, ...] = ()
+    no_fly: tuple[NoFlyZone, ...] = ()
+    weather: tuple[WeatherZone, ...] = ()
+    sample_m: float = 200.0
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("radars", "weapons", "no_fly", "weather"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        _positive(self.sample_m, "ThreatField.sample_m")
+        ids = self.radar_ids
+        if len(set(ids)) != len(ids):
+            raise InvalidInput(f"radar ids must be unique, got {ids}")
+        c = self._cache
+        c["r_pos"] = np.array([r.pos_enu_m for r in self.radars], dtype=float).reshape(-1, 3)
+        c["r_ref"] = np.array([r.detect_range_ref_m for r in self.radars], dtype=float)
+        c["r_rcs"] = np.array([r.rcs_ref_m2 for r in self.radars], dtype=float)
+        c["r_w"] = np.array([r.weight for r in self.radars], dtype=float)
+        c["r_hor"] = np.array([r.use_horizon for r in self.radars], dtype=bool)
+        c["w_pos"] = np.array([w.pos_enu_m for w in self.weapons], dtype=float).reshape(-1, 3)
+        c["w_rmin"] = np.array([w.r_min_m for w in self.weapons], dtype=float)
+        c["w_rmax"] = np.array([w.r_max_m for w in self.weapons], dtype=float)
+        c["w_alt"] = np.array([w.alt_max_m for w in self.weapons], dtype=float)
+        c["w_peak"] = np.array([w.weight * w.pk_per_shot for w in self.weapons], dtype=float)
+        c["w_rmin2"] = c["w_rmin"] ** 2
+        c["w_rmax2"] = c["w_rmax"] ** 2
+        c["w_inv_rmax2"] = 1.0 / c["w_rmax2"]
+        c["nfz"] = [(np.asarray(z.polygon_xy, dtype=float), z.z_min_m, z.z_max_m) for z in self.no_fly]
+        c["nfz_edges"] = [_edges(p) for p, _, _ in c["nfz"]]
+        c["nfz_box"] = [(p[:, 0].min(), p[:, 0].max(), p[:, 1].min(), p[:, 1].max()) for p, _, _ in c["nfz"]]
+
+    # ----------------------------------------------------------------- construction
+    @property
+    def radar_ids(self) -> list[str]:
+        """Radar names in order (``"radar<i>"`` where a radar has no id)."""
+        return [r.id or f"radar{i}" for i, r in enumerate(self.radars)]
+
+    def with_added(self, radars: Sequence[Radar] = (), weapons: Sequence[WeaponSite] = (),
+                   no_fly: Sequence[NoFlyZone] = (), weather: Sequence[WeatherZone] = ()) -> "ThreatField":
+        """A new field with extra threats appended (pop-up threats)."""
+        return ThreatField(self.radars + tuple(radars), self.weapons + tuple(weapons),
+                           self.no_fly + tuple(no_fly), self.weather + tuple(weather), self.sample_m)
+
+    # ----------------------------------------------------------------- radar ranges
+    def radar_ranges(self, rcs_m2: float = 1.0, jam_factors: Mapping[str, float] | None = None) -> np.ndarray:
+        """Free-space detection range of every radar [m] for ``rcs_m2`` and jamming.
+
+        ``jam_factors`` maps radar id -> range multiplier (> 0, 1 = no jamming); this is the
+        hook for the mission's jamming model (jam-to-signal ratio / burn-through).
+        """
+        rcs_m2 = _positive(rcs_m2, "rcs_m2")
+        jam = np.ones(len(self.radars))
+        if jam_factors:
+            index = {rid: i for i, rid in enumerate(self.radar_ids)}
+            for rid, f in jam_factors.items():
+                if rid not in index:
+                    raise InvalidInput(f"jam_factors names unknown radar {rid!r}; known: {list(index)}")
+                if not (math.isfinite(f) and f > 0.0):
+                    raise InvalidInput(f"jam factor for {rid!r} must be finite and > 0, got {f!r}")
+                jam[index[rid]] = f
+        c = self._cache
+        return c["r_ref"] * (rcs_m2 / c["r_rcs"]) ** 0.25 * jam
+
+    def _radar_eff_range(self, pts: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """(N, nr) effective range including the optional radar horizon [m]."""
+        c = self._cache
+        R = np.broadcast_to(ranges, (pts.shape[0], ranges.size))
+        if np.any(c["r_hor"]):
+            k2 = 2.0 * K_REFRACTION * EARTH_RADIUS_M
+            h_t = np.maximum(pts[:, 2:3], 0.0)
+            h_r = np.maximum(c["r_pos"][:, 2], 0.0)[None, :]
+            horizon = np.sqrt(k2 * h_r) + np.sqrt(k2 * h_t)
+            R = np.where(c["r_hor"][None, :], np.minimum(R, horizon), R)
+        return R
+
+    # ----------------------------------------------------------------- densities
+    def density(self, points, rcs_m2: float = 1.0, jam_factors: Mapping[str, float] | None = None,
+                *, radar_ranges: np.ndarray | None = None) -> np.ndarray:
+        """Threat cost density rho [1] at ENU points (N, 3) [m] -> (N,).
+
+        ``radar_ranges`` (from :meth:`radar_ranges`) skips recomputing ranges in hot loops.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        if radar_ranges is None:
+            radar_ranges = self.radar_ranges(rcs_m2, jam_factors)
+        c = self._cache
+        rho = np.zeros(pts.shape[0])
+        if len(self.radars):
+            diff = pts[:, None, :] - c["r_pos"][None, :, :]
+            d2 = np.einsum("ijk,ijk->ij", diff, diff)
+            if np.any(c["r_hor"]):
+                R = self._radar_eff_range(pts, radar_ranges)
+                rho += np.maximum(1.0 - d2 / (R * R), 0.0) @ c["r_w"]
+            else:
+                rho += np.maximum(1.0 - d2 * (1.0 / (radar_ranges * radar_ranges)), 0.0) @ c["r_w"]
+        if len(self.weapons):
+            dxy = pts[:, None, :2] - c["w_pos"][None, :, :2]
+            dh2 = np.einsum("ijk,ijk->ij", dxy, dxy)
+            inside = ((dh2 >= c["w_rmin2"]) & (dh2 <= c["w_rmax2"]) & (pts[:, 2:3] <= c["w_alt"]))
+            rho += (inside * (1.0 - dh2 * c["w_inv_rmax2"])) @ c["w_peak"]
+        for wz in self.weather:
+            band = (pts[:, 2] >= wz.z_min_m) & (pts[:, 2] <= wz.z_max_m)
+            if wz.polygon_xy is not None:
+                inside = points_in_polygon(pts[:, :2], np.asarray(wz.polygon_xy, dtype=float))
+            else:
+                cxy = np.asarray(wz.center_xy, dtype=float)
+                inside = np.sum((pts[:, :2] - cxy) ** 2, axis=1) <= wz.radius_m ** 2
+            rho += np.where(band & inside, wz.weight, 0.0)
+        return rho
+
+    def detected_by(self, points, rcs_m2: float = 1.0,
+                    jam_factors: Mapping[str, float] | None = None) -> np.ndarray:
+        """Boolean (N, n_radars): point inside each radar's (jammed, horizon-capped) cover."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        ranges = self.radar_ranges(rcs_m2, jam_factors)
+        d = np.linalg.norm(pts[:, None, :] - self._cache["r_pos"][None, :, :], axis=2)
+        return d < self._radar_eff_range(pts, ranges)
+
+    # ----------------------------------------------------------------- no-fly zones
+    def points_in_no_fly(self, points) -> np.ndarray:
+        """Bool (N,): point inside any no-fly prism."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        out = np.zeros(pts.shape[0], dtype=bool)
+        for (poly, z0, z1), e in zip(self._cache["nfz"], self._cache["nfz_edges"]):
+            band = (pts[:, 2] >= z0) & (pts[:, 2] <= z1)
+            if np.any(band):
+                out |= band & _pip(pts[:, :2], e)
+        return out
+
+    def segments_hit_no_fly(self, p0, p1) -> np.ndarray:
+        """Exact test: bool (S,) where segment p0->p1 (S, 3) [m] enters a no-fly prism.
+
+        The segment is clipped to each prism's altitude band first (z is linear along it),
+        then tested in 2-D: an end inside the polygon or a crossing of any edge is a hit.
+        Touching an edge counts as a hit (conservative).
+        """
+        a = np.asarray(p0, dtype=float).reshape(-1, 3)
+        b = np.asarray(p1, dtype=float).reshape(-1, 3)
+        hit = np.zeros(a.shape[0], dtype=bool)
+        if not self.no_fly:
+            return hit
+        d = b - a
+        lo_xy = np.minimum(a[:, :2], b[:, :2])
+        hi_xy = np.maximum(a[:, :2], b[:, :2])
+        for (poly, z0, z1), (bx0, bx1, by0, by1), e in zip(self._cache["nfz"], self._cache["nfz_box"],
+                                                           self._cache["nfz_edges"]):
+            # cheap bounding-box rejection before the exact test
+            near = (lo_xy[:, 0] <= bx1) & (hi_xy[:, 0] >= bx0) & (lo_xy[:, 1] <= by1) & (hi_xy[:, 1] >= by0)
+            near &= (np.minimum(a[:, 2], b[:, 2]) <= z1) & (np.maximum(a[:, 2], b[:, 2]) >= z0)
+            if not np.any(near):
+                continue
+            dz = d[:, 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ta = np.where(dz != 0.0, (z0 - a[:, 2]) / dz, -np.inf)
+                tb = np.where(dz != 0.0, (z1 - a[:, 2]) / dz, np.inf)
+            flat_in = (dz == 0.0) & (a[:, 2] >= z0) & (a[:, 2] <= z1)
+            lo = np.where(dz == 0.0, 0.0, np.maximum(0.0, np.minimum(ta, tb)))
+            hi = np.where(dz == 0.0, 1.0, np.minimum(1.0, np.maximum(ta, tb)))
+            ok = near & np.where(dz == 0.0, flat_in, lo <= hi)
+            if not np.any(ok):
+                continue
+            idx = np.nonzero(ok)[0]
+            q0 = a[idx, :2] + lo[idx, None] * d[idx, :2]
+            q1 = a[idx, :2] + hi[idx, None] * d[idx, :2]
+            ends_in = _pip(np.concatenate([q0, q1]), e)
+            h = ends_in[:idx.size] | ends_in[idx.size:] | _segments_cross_polygon(q0, q1, e)
+            hit[idx] |= h
+        return hit
+
+    # ----------------------------------------------------------------- integrals
+    def segment_costs(self, p0, p1, rcs_m2: float = 1.0, jam_factors: Mapping[str, float] | None = None,
+                      *, radar_ranges: np.ndarray | None = None, check_no_fly: bool = True,
+                      sample_m: float | None = None):
+        """Length, high-threat length and exposure of straight segments, vectorised.
+
+        Parameters
+        ----------
+        p0, p1 : (S, 3) segment ends, ENU [m].
+        rcs_m2 : aircraft RCS [m^2]; jam_factors : radar id -> range factor.
+        sample_m : integration step override [m] (default ``self.sample_m``).
+
+        Returns
+        -------
+        length_m (S,), high_threat_m (S,), exposure (S,) [m], hits_no_fly (S,) bool.
+        """
+        a = np.asarray(p0, dtype=float).reshape(-1, 3)
+        b = np.asarray(p1, dtype=float).reshape(-1, 3)
+        if radar_ranges is None:
+            radar_ranges = self.radar_ranges(rcs_m2, jam_factors)
+        d = b - a
+        length = np.sqrt(np.sum(d * d, axis=1))
+        n = np.maximum(1, np.ceil(length / (sample_m or self.sample_m)).astype(int))
+        seg = np.repeat(np.arange(a.shape[0]), n)
+        # within-segment sample index k -> midpoint fraction (k + 0.5) / n
+        starts = np.cumsum(n) - n
+        k = np.arange(seg.size) - np.repeat(starts, n)
+        frac = (k + 0.5) / n[seg]
+        pts = a[seg] + frac[:, None] * d[seg]
+        rho = self.density(pts, radar_ranges=radar_ranges)
+        dl = (length / n)[seg]
+        S = a.shape[0]
+        exposure = np.bincount(seg, weights=rho * dl, minlength=S)
+        high = np.bincount(seg, weights=(rho > 0.0) * dl, minlength=S)
+        hits = self.segments_hit_no_fly(a, b) if check_no_fly else np.zeros(S, dtype=bool)
+        return length, high, exposure, hits
+
+    def evaluate_path(self, points, rcs_m2: float = 1.0,
+                      jam_factors: Mapping[str, float] | None = None) -> PathCost:
+        """Evaluate a polyline (K >= 2, 3) ENU [m]: ``L``, ``L_h``, exposure, no-fly entry."""
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 2 or not np.all(np.isfinite(pts)):
+            raise InvalidInput(f"path must be (K>=2, 3) finite ENU points [m], got shape {pts.shape}")
+        length, high, expo, hits = self.segment_costs(pts[:-1], pts[1:], rcs_m2, jam_factors)
+        return PathCost(float(length.sum()), float(high.sum()), float(expo.sum()), bool(hits.any()),
+                        length, high, expo)
