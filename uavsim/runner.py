@@ -128,16 +128,29 @@ def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
 
     wall0 = time.perf_counter()
     fleet = Fleet(sc)
-    route_ctl = RouteController(fleet)
-    controllers = [route_ctl]
     telemetry = _make_telemetry(sc, out, gcs_url, **(telemetry_options or {}))
+    events: dict[str, int] = {}
+
+    def log(t_s: float, kind: str, text: str, uav_id: int | None = None, data: dict | None = None) -> None:
+        events[kind] = events.get(kind, 0) + 1
+        if telemetry is not None:
+            telemetry.on_event(t_s, kind, text, uav_id=uav_id, data=data)
+
+    def on_route(uav_id: int, waypoints: np.ndarray) -> None:
+        if telemetry is not None:
+            telemetry.set_route(uav_id, waypoints)
+
+    controllers, extra_summary = build_controllers(sc, fleet, rng, log, on_route)
     bar = _Progress(sc.duration_s, sc.name, progress)
     status = "completed"
     t_run0 = time.perf_counter()
-    events: dict[str, int] = {}
     try:
         if telemetry is not None:
-            telemetry.on_start(world_description(sc, fleet))
+            world = world_description(sc, fleet)
+            for ctl in controllers:
+                if hasattr(ctl, "world_update"):
+                    ctl.world_update(world)
+            telemetry.on_start(world)
         n_ticks = int(math.ceil(sc.duration_s / fleet.guidance_dt_s - 1e-9))
         dt_g = fleet.guidance_dt_s
         for k in range(n_ticks):
@@ -146,15 +159,12 @@ def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
             if telemetry is not None:
                 telemetry.on_tick(t, states)
                 for cmd in telemetry.poll_commands():
-                    _handle_gcs_command(fleet, cmd, telemetry, t, events)
+                    _handle_gcs_command(fleet, controllers, cmd, log, on_route, t)
             cmds: dict[int, Commands] = {}
             for ctl in controllers:
                 cmds.update(ctl.commands(t, states, dt_g))
             for uid, st in fleet.step(cmds):
-                m = fleet.members[uid]
-                events[st] = events.get(st, 0) + 1
-                if telemetry is not None:
-                    telemetry.on_event(fleet.t_s, st, f"UAV {uid} {st}: {m.end_reason}", uav_id=uid)
+                log(fleet.t_s, st, f"UAV {uid} {st}: {fleet.members[uid].end_reason}", uid)
             if on_tick is not None:
                 on_tick(fleet.t_s, fleet)
             if realtime is not None:
@@ -186,28 +196,61 @@ def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
             "realtime_factor": round(fleet.t_s / wall, 3) if wall > 0 else None,
             "n_uavs": len(fleet.members),
             "uavs": [uav_summary(m) for m in fleet.members.values()],
-            "events": dict(sorted(events.items())),
         }
+        for part in extra_summary:
+            summary.update(part(fleet.t_s))
+        summary["events"] = dict(sorted(events.items()))
         if out is not None:
             write_json_atomic(out / "summary.json", summary)
     return summary
 
 
-def _handle_gcs_command(fleet: Fleet, cmd: Any, telemetry: Any, t_s: float, events: dict[str, int]) -> None:
+def build_controllers(sc: Scenario, fleet: Fleet, rng: np.random.Generator, log: Callable[..., None],
+                      on_route: Callable[[int, np.ndarray], None]) -> tuple[list, list]:
+    """The controllers that fly this scenario, and callables adding their summary blocks.
+
+    A scenario with ``[mission]`` is flown by :class:`uavsim.mission.MissionController`
+    alone; otherwise formation groups (``[[formations]]``) fly under their
+    :class:`~uavsim.formation_control.FormationController` and every other aircraft with
+    a route under :class:`RouteController`.
+    """
+    from uavsim.mission_spec import has_mission
+
+    if has_mission(sc):
+        from uavsim.mission import MissionController
+        from uavsim.mission_spec import parse_mission
+
+        ctl = MissionController(sc, parse_mission(sc), fleet, rng, log, on_route)
+        return [ctl], [ctl.summary]
+    from uavsim.formation_run import formation_controllers
+
+    formation, parts = formation_controllers(sc, fleet, log)
+    owned = {u for c in formation for u in c.group.members}
+    return [*formation, RouteController(fleet, exclude=owned)], parts
+
+
+def _handle_gcs_command(fleet: Fleet, controllers: list, cmd: Any, log: Callable[..., None],
+                        on_route: Callable[[int, np.ndarray], None], t_s: float) -> None:
     """Act on a GCS request; RTL sends that UAV straight home."""
     m = fleet.members.get(cmd.sysid)
-    if m is None or not m.alive:
+    if m is None or not m.alive or cmd.kind != "rtl":
         return
-    if cmd.kind == "rtl":
-        home = m.spec.position_enu_m
-        here = m.state.pos_enu_m
-        from uavsim.guidance import RouteTracker
+    for ctl in controllers:
+        handler = getattr(ctl, "return_to_launch", None)
+        if handler is not None and handler(cmd.sysid, "GCS command"):
+            return
+    from uavsim.guidance import RouteTracker
 
-        speed = m.tracker.v_cmd_mps if m.tracker is not None else m.spec.speed_mps
-        m.tracker = RouteTracker(m.autopilot, np.array([here, home]), speed)
-        events["rtl"] = events.get("rtl", 0) + 1
-        telemetry.on_event(t_s, "rtl", f"UAV {m.id} returning to launch on GCS command", uav_id=m.id)
-        telemetry.set_route(m.id, np.array([here, home]))
+    home, here = m.spec.position_enu_m, m.state.pos_enu_m
+    speed = m.tracker.v_cmd_mps if m.tracker is not None else m.spec.speed_mps
+    for ctl in controllers:  # hand the UAV to the route controller, away from its group
+        if isinstance(ctl, RouteController):
+            ctl.exclude.discard(cmd.sysid)
+        elif hasattr(ctl, "release"):
+            ctl.release(cmd.sysid)
+    m.tracker = RouteTracker(m.autopilot, np.array([here, home]), speed)
+    log(t_s, "rtl", f"UAV {m.id} returning to launch on GCS command", m.id)
+    on_route(m.id, np.array([here, home]))
 
 
 def write_json_atomic(path: Path, data: dict[str, Any]) -> None:

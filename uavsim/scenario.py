@@ -118,7 +118,7 @@ class Scenario:
 # validation helpers: each raises ScenarioError("<file>: <key>: <reason>")
 
 
-class _Checker:
+class Checker:
     def __init__(self, path: Path):
         self.file = path.name
 
@@ -267,7 +267,7 @@ def apply_overrides(raw: dict[str, Any], overrides: dict[str, Any], file: str = 
 
 def parse_scenario(raw: dict[str, Any], path: Path) -> Scenario:
     """Validate a parsed TOML dict (see :func:`load_scenario`)."""
-    c = _Checker(path)
+    c = Checker(path)
     c.unknown_keys(raw, _TOP_KEYS, "")
     name = c.get(raw, "name", "", str, path.stem)
     description = c.get(raw, "description", "", str, "")
@@ -341,7 +341,7 @@ def parse_scenario(raw: dict[str, Any], path: Path) -> Scenario:
                     tuple(specs), routes, raw)
 
 
-def _parse_routes(c: _Checker, table: dict[str, Any]) -> dict[str, RouteSpec]:
+def _parse_routes(c: Checker, table: dict[str, Any]) -> dict[str, RouteSpec]:
     routes: dict[str, RouteSpec] = {}
     for rname, r in table.items():
         where = f"routes.{rname}"

@@ -1,0 +1,162 @@
+"""Mission end to end on the mini raid: allocation, ETA, re-planning, re-allocation, jamming.
+
+References are the flown tracks (read back from run.mcap) and the scenario geometry, not
+the mission controller's own bookkeeping.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import SCENARIOS
+from decision.threats import points_in_polygon
+from uavsim.mcap_log import read_events, read_states
+from uavsim.runner import WALL_TIME_FIELDS, run_scenario
+from uavsim.scenario import parse_scenario, read_toml
+
+MINI = SCENARIOS / "mini_raid.toml"
+
+
+def _raw():
+    return read_toml(MINI)
+
+
+def _run(raw, tmp_path, name, **kw):
+    sc = parse_scenario(raw, tmp_path / f"{name}.toml")
+    out = tmp_path / name
+    return run_scenario(sc, out_dir=out, **kw), out
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("mini")
+    s, out = _run(_raw(), tmp, "base")
+    return s, out
+
+
+def test_every_target_assigned_and_struck(base):
+    s, out = base
+    assert s["status"] == "completed"
+    assert s["allocation"]["gap"] == 0.0 and s["allocation"]["objective"] == pytest.approx(
+        s["allocation"]["milp_objective"], abs=1e-9)
+    events = read_events(out / "run.mcap")
+    dropped = {e["uav_id"] for e in events if e["kind"] == "dropout"}
+    for t in s["targets"]:
+        assert t["assigned_uavs"], t
+        for u in t["assigned_uavs"]:  # every assigned strike is flown, or its dropout explained
+            assert str(u) in t["arrival_times_s"] or u in dropped, (t, u)
+    kinds = {e["kind"] for e in events}
+    assert {"allocation", "jammer_allocation", "route", "split", "eta", "weapon_released"} <= kinds
+
+
+def test_strike_arrives_at_planned_time(base):
+    """Single-striker targets: the flown arrival is within 2 s of the coordinated t_a."""
+    s, _ = base
+    for t in s["targets"]:
+        planned = s["eta"][t["id"]]["planned_t_a_s"]
+        for u, t_arr in t["arrival_times_s"].items():
+            assert abs(t_arr - planned) <= 2.0, (t["id"], u, t_arr, planned)
+
+
+def _inside_nfz(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    return points_in_polygon(points[:, :2], poly)
+
+
+def test_no_uav_enters_the_no_fly_zone(base):
+    _, out = base
+    poly = np.array(_raw()["threats"]["no_fly"][0]["polygon_enu_m"])
+    tracks = read_states(out / "run.mcap")
+    assert len(tracks) == 6
+    for uid, tr in tracks.items():
+        assert not np.any(_inside_nfz(np.asarray(tr["pos_enu_m"]), poly)), uid
+    # and the zone mattered: the T2 striker's direct line crosses it
+    raw = _raw()
+    ip = np.array(raw["mission"]["groups"][0]["ingress_point_enu_m"])
+    t2 = np.array(raw["targets"][1]["position_enu_m"])
+    line = ip[None, :2] + np.linspace(0, 1, 200)[:, None] * (t2[:2] - ip[:2])[None, :]
+    assert np.any(_inside_nfz(line, poly))
+
+
+def test_same_seed_same_summary(base, tmp_path):
+    s1, _ = base
+    s2, _ = _run(_raw(), tmp_path, "again")
+    s2["scenario_file"] = s1["scenario_file"]  # the copy lives in another folder
+    strip = lambda s: {k: v for k, v in s.items() if k not in WALL_TIME_FIELDS}  # noqa: E731
+    assert strip(s1) == strip(s2)
+
+
+def test_arrival_spread_two_strikers(tmp_path):
+    """Two strikers on one target arrive together: spread <= 2 s from the flown tracks."""
+    raw = _raw()
+    raw["targets"] = [dict(raw["targets"][0], demand=2)]
+    s, out = _run(raw, tmp_path, "pair")
+    t = s["targets"][0]
+    assert len(t["assigned_uavs"]) == 2
+    tracks = read_states(out / "run.mcap")
+    tgt = np.array(raw["targets"][0]["position_enu_m"])
+    r_rel = raw["mission"]["release_range_m"]
+    arrivals = []
+    for u in t["assigned_uavs"]:  # first crossing of the release circle, interpolated
+        tr = tracks[u]
+        d = np.hypot(*(np.asarray(tr["pos_enu_m"])[:, :2] - tgt[:2]).T)
+        k = int(np.argmax(d <= r_rel))
+        assert d[k] <= r_rel
+        ts = np.asarray(tr["t_s"])
+        arrivals.append(np.interp(r_rel, [d[k], d[k - 1]], [ts[k], ts[k - 1]]))
+    assert abs(arrivals[0] - arrivals[1]) <= 2.0, arrivals
+    assert s["eta"]["T1"]["arrival_spread_s"] <= 2.0
+
+
+def test_killed_striker_target_is_reallocated(base, tmp_path):
+    s0, _ = base
+    t1 = next(t for t in s0["targets"] if t["id"] == "T1")
+    victim = t1["assigned_uavs"][0]
+    raw = _raw()
+    raw["events"] = [{"t_s": 90.0, "kind": "kill", "uav": victim}]
+    s, out = _run(raw, tmp_path, "kill")
+    assert {"uav": victim, "cause": "scripted loss", "t_s": 90.0} in s["losses"]
+    t1 = next(t for t in s["targets"] if t["id"] == "T1")
+    other = [u for u in t1["assigned_uavs"] if u != victim]
+    assert other, t1  # T1 (the more valuable target) went to the surviving striker
+    assert str(other[0]) in t1["arrival_times_s"]
+    events = read_events(out / "run.mcap")
+    assert any(e["kind"] == "reallocation" and abs(e["t_s"] - 90.0) < 0.06 for e in events)
+
+
+def test_popup_no_fly_zone_is_avoided(base, tmp_path):
+    """A zone closed on the T1 striker's planned route: re-planned in that tick, avoided."""
+    s0, out0 = base
+    striker = next(t for t in s0["targets"] if t["id"] == "T1")["assigned_uavs"][0]
+    tgt = np.array(_raw()["targets"][0]["position_enu_m"])
+    tr0 = read_states(out0 / "run.mcap")[striker]
+    # centre the zone on the old flown track, 1.5 km before the target (on the way in)
+    t_arr = next(t for t in s0["targets"] if t["id"] == "T1")["arrival_times_s"][str(striker)]
+    pos = np.asarray(tr0["pos_enu_m"])[np.asarray(tr0["t_s"]) <= t_arr]
+    d = np.hypot(*(pos[:, :2] - tgt[:2]).T)
+    c = pos[int(np.argmin(np.abs(d - 1500.0)))][:2]
+    poly = [[c[0] - 300, c[1] - 300], [c[0] + 300, c[1] - 300], [c[0] + 300, c[1] + 300], [c[0] - 300, c[1] + 300]]
+    t_pop = 80.0
+    raw = _raw()
+    raw["events"] = [{"t_s": t_pop, "kind": "popup_threat", "no_fly": {"id": "POP", "polygon_enu_m": poly}}]
+    s, out = _run(raw, tmp_path, "popup")
+    events = read_events(out / "run.mcap")
+    replans = [e for e in events if e["kind"] == "replan" and e["uav_id"] == striker]
+    assert replans and abs(replans[0]["t_s"] - t_pop) < 0.051  # within one guidance tick
+    tr = read_states(out / "run.mcap")[striker]
+    ts, p = np.asarray(tr["t_s"]), np.asarray(tr["pos_enu_m"])
+    assert not np.any(_inside_nfz(p[ts >= t_pop], np.array(poly)))
+    assert str(striker) in next(t for t in s["targets"] if t["id"] == "T1")["arrival_times_s"]
+
+
+def test_jamming_reduces_losses(tmp_path):
+    lost = {True: 0, False: 0}
+    for jam in (True, False):
+        for seed in (1, 2, 3):
+            raw = _raw()
+            raw["engagement"]["jamming"] = jam
+            sc = parse_scenario(raw, tmp_path / "jam.toml")
+            lost[jam] += len(run_scenario(sc, seed=seed)["losses"])
+    assert lost[True] < lost[False], lost
