@@ -240,3 +240,24 @@ def test_track_line_converges_from_an_offset_like_a_wingman():
     s = af.state()
     assert s.pos_enu_m[2] == pytest.approx(2050.0, abs=2.0)
     assert s.airspeed_mps == pytest.approx(44.0, abs=0.5)
+
+
+@pytest.mark.parametrize("type_name", ["ew_uav", "strike_uav"])
+def test_slow_banked_flight_never_stalls(type_name):
+    """Commanded below the stall speed in a steep orbit (a wingman told to slow down in a
+    turn): the speed floor and the alpha protection keep the wing flying; no deep stall,
+    no altitude lost."""
+    af = Airframe(type_name, ORIGIN)
+    af.trim([0.0, 0.0, 2000.0], 0.0, 40.0)
+    ap = Autopilot.for_airframe(af)
+    alphas, heights = [], []
+
+    def rec(s):
+        alphas.append(s.alpha_rad)
+        heights.append(s.pos_enu_m[2])
+
+    fly(af, lambda s: ap.track_orbit(s, [0.0, 300.0], 250.0, True, 2000.0, 24.0, DT_G), 90.0, rec)
+    assert max(alphas) < math.radians(14.0)          # CLmax is at about 14 deg
+    assert min(heights) > 1970.0
+    stall = af.stall_speed_mps / math.sqrt(0.822)    # 1-g stall TAS at 2000 m (sigma 0.822)
+    assert af.state().airspeed_mps > 1.15 * stall

@@ -43,11 +43,12 @@ def test_every_target_assigned_and_struck(base):
     assert s["allocation"]["gap"] == 0.0 and s["allocation"]["objective"] == pytest.approx(
         s["allocation"]["milp_objective"], abs=1e-9)
     events = read_events(out / "run.mcap")
-    dropped = {e["uav_id"] for e in events if e["kind"] == "dropout"}
+    explained = {e["uav_id"] for e in events if e["kind"] == "dropout"} | {x["uav"] for x in s["losses"]}
     for t in s["targets"]:
         assert t["assigned_uavs"], t
         for u in t["assigned_uavs"]:  # every assigned strike is flown, or its dropout explained
-            assert str(u) in t["arrival_times_s"] or u in dropped, (t, u)
+            assert (str(u) in t["arrival_times_s"] or u in explained
+                    or (t["destroyed"] and t["time_destroyed_s"] <= min(t["arrival_times_s"].values()))), (t, u)
     kinds = {e["kind"] for e in events}
     assert {"allocation", "jammer_allocation", "route", "split", "eta", "weapon_released"} <= kinds
 

@@ -98,6 +98,15 @@ class GuidanceGains:
         Usable fraction of the load factor available before the stall,
         ``(V_eas / V_stall)^2``; nz commands and the bank limit (``acos(1 / nz)``) are capped
         by it, so slow flight never turns or pulls into a stall [-].
+    alpha_protect_rad : float
+        Angle of attack above which the nz command is cut below the measured nz [rad]
+        (a second line of stall protection: the speed-based cap above uses the 1-g stall
+        speed, which power, mass and dynamics move; alpha is what actually stalls).
+    k_alpha_protect_g_per_rad : float
+        nz cut per radian of alpha above ``alpha_protect_rad`` [g/rad].
+    min_speed_stall_factor : float
+        Airspeed commands are floored at this multiple of the 1-g stall speed (as true
+        airspeed at the current altitude) [-]; 0 disables the floor.
     """
 
     k_xtrack_per_m: float = 0.012
@@ -126,6 +135,9 @@ class GuidanceGains:
     settle_time_s: float = 5.0
     stall_speed_eas_mps: float = 0.0
     stall_nz_margin: float = 0.85
+    alpha_protect_rad: float = math.radians(11.0)
+    k_alpha_protect_g_per_rad: float = 10.0
+    min_speed_stall_factor: float = 1.2
 
     @classmethod
     def from_mapping(cls, guidance: Mapping[str, Any] | None = None,
@@ -333,6 +345,11 @@ class Autopilot:
         if not (math.isfinite(h_cmd_m) and math.isfinite(v_cmd_mps) and v_cmd_mps > 0.0):
             raise ValueError(f"bad altitude / speed command {h_cmd_m}, {v_cmd_mps}")
         g = self.gains
+        if g.stall_speed_eas_mps > 0.0 and g.min_speed_stall_factor > 0.0:
+            t = 1.0 - 2.25577e-5 * (s.alt_msl_m if s.alt_msl_m > 0.0 else 0.0)
+            sigma = t ** 4.2559 if t > 0.05 else 0.05
+            v_floor = g.min_speed_stall_factor * g.stall_speed_eas_mps / math.sqrt(sigma)
+            v_cmd_mps = v_floor if v_cmd_mps < v_floor else v_cmd_mps
         # Reference shaping: the flown references move towards the commands no faster than
         # the airframe can follow (climb / acceleration limits), so a step or an infeasibly
         # steep route becomes a feasible ramp; its rate is the climb feed-forward.
@@ -390,6 +407,10 @@ class Autopilot:
         nz_c = (self.nz_offset_g + math.cos(gamma_c) / cos_phi
                 + (v_air / G0_MPS2) * g.k_gamma_per_s * (gamma_c - math.asin(sg)) + self._i_alt)
         nz_hi += self.nz_offset_g
+        a_excess = s.alpha_rad - g.alpha_protect_rad
+        if a_excess > 0.0:  # unload: pull no more than the nz we have, minus the excess
+            cap = s.nz_g - g.k_alpha_protect_g_per_rad * a_excess
+            nz_hi = cap if cap < nz_hi else nz_hi
         nz = nz_hi if nz_c > nz_hi else (g.nz_min_g if nz_c < g.nz_min_g else nz_c)
         if nz == nz_c or (nz_c - nz) * e_h < 0.0:
             ia = self._i_alt + g.ki_alt_g_per_m_s * e_h * dt_s

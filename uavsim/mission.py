@@ -54,6 +54,13 @@ UAV_CLASS = {"ew_uav": "A", "strike_uav": "B"}
 #: The ETA coordinator plans within the speed band shrunk by this on each side [m/s].
 ETA_SPEED_MARGIN_MPS = 2.0
 
+#: After the split each UAV of a group flies its own altitude layer, this far apart [m]:
+#: strikers converging on one target, or jammers sharing a station sector, never share a level.
+LAYER_M = 25.0
+
+#: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
+MAX_LOITER_ORBITS = 3
+
 #: The formation splits when its leader is this close to the IP [m].
 SPLIT_RADIUS_M = 1200.0
 
@@ -77,7 +84,7 @@ class Task:
     tracker: RouteTracker | None = None
     t_a: float | None = None        # coordinated arrival time (absolute sim time) [s]
     released: bool = False
-    arrival_t: float | None = None  # first crossing of the release circle (flown track) [s]
+    loiter_until: float | None = None  # holding orbit before the run-in (ETA loiter option) [s]
     hold_point: np.ndarray | None = None
     flown_since_plan_m: float = 0.0
 
@@ -105,6 +112,8 @@ class TargetState:
     value: float
     demand: int
     assigned: list[int] = field(default_factory=list)
+    ever_assigned: list[int] = field(default_factory=list)   # every striker sent to it, in order
+    arrivals: dict[int, float] = field(default_factory=dict)  # flown first crossing of the release circle [s]
     destroyed_t: float | None = None
     t_a: float | None = None
     eta_rule: str | None = None
@@ -155,6 +164,7 @@ class MissionController:
         self.jammer = JammerPhysics(eng.jammer_erp_w, eng.jammer_bandwidth_hz)
         self.tasks: dict[int, Task] = {}
         self.groups: dict[str, GroupState] = {}
+        self.layer_alt: dict[int, float] = {}
         self._build_groups()
         self._allocate_initial()
 
@@ -210,6 +220,8 @@ class MissionController:
                                       next_waypoint=route_next_waypoint)
             self.groups[gm.group] = GroupState(gm.group, members, ip, np.asarray(base, float), ctl,
                                                transit_route=route)
+            for k, u in enumerate(members):
+                self.layer_alt[u] = float(ip[2]) + LAYER_M * k
             for u in members:
                 m = fleet.members[u]
                 self.tasks[u] = Task(u, UAV_CLASS.get(m.spec.type, "A"), gm.group, np.asarray(base, float))
@@ -301,6 +313,8 @@ class MissionController:
             task.target = new
             if new and u not in self.targets[new].assigned:
                 self.targets[new].assigned.append(u)
+            if new and u not in self.targets[new].ever_assigned:
+                self.targets[new].ever_assigned.append(u)
         for u, p, h in cands:
             if u not in out:
                 self.log("reserve", f"UAV {u}: no target in its satisficing set is left for it; held in reserve", u)
@@ -405,11 +419,17 @@ class MissionController:
             c = task.station
             return ap.track_orbit(st, c, self.spec.jammer_orbit_radius_m, True, c[2], self.spec.transit_speed_mps, dt_s)
         tr = task.tracker
+        if task.loiter_until is not None:
+            if t_s < task.loiter_until:
+                c = task.hold_point
+                return ap.track_orbit(st, c, self.spec.jammer_orbit_radius_m, True, c[2],
+                                      tr.speed_override_mps or self.spec.transit_speed_mps, dt_s)
+            task.loiter_until = None
         if task.phase == "ingress" and task.role == "striker":
             tgt = self.targets[task.target]
             d = float(np.hypot(*(st.pos_enu_m[:2] - tgt.pos[:2])))
-            if task.arrival_t is None and d <= self.spec.release_range_m:
-                task.arrival_t = t_s
+            if task.uid not in tgt.arrivals and d <= self.spec.release_range_m:
+                tgt.arrivals[task.uid] = t_s
                 self.log("arrival", f"UAV {task.uid} at {task.target} (t_a {task.t_a:.1f} s)" if task.t_a
                          else f"UAV {task.uid} at {task.target}", task.uid, {"t_s": t_s, "t_a": task.t_a})
             if task.t_a is not None:
@@ -446,17 +466,21 @@ class MissionController:
             task = self.tasks[u]
             st = states[u]
             if task.role == "jammer":
+                task.station = np.array([task.station[0], task.station[1], self.layer_alt[u]])
                 self._send(task, m, st, task.station, f"to jamming station of {task.radar}", "ingress")
             elif task.role == "striker":
-                tgt = self.targets[task.target]
-                self._send(task, m, st, np.array([tgt.pos[0], tgt.pos[1], self._strike_alt()]),
-                           f"to target {task.target}", "hold_until_eta")
+                self._send(task, m, st, self._aim(task), f"to target {task.target}", "hold_until_eta")
             else:
                 task.phase = "hold"
-                task.hold_point = np.array(st.pos_enu_m, float)
+                task.hold_point = np.array([st.pos_enu_m[0], st.pos_enu_m[1], self.layer_alt[u]])
                 self.log("hold", f"UAV {u} holds at the IP in reserve", u)
         for tid in sorted({self.tasks[u].target for u in g.members if self.tasks[u].target}):
             self._coordinate(tid)
+
+    def _aim(self, task: Task) -> np.ndarray:
+        """The striker's goal: over its target, at its own altitude layer."""
+        tgt = self.targets[task.target]
+        return np.array([tgt.pos[0], tgt.pos[1], self.layer_alt[task.uid]])
 
     def _send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None:
         r = self._plan(m, st.pos_enu_m, st.course_rad, goal, why=why)
@@ -468,9 +492,10 @@ class MissionController:
         else:
             task.tracker.set_route(wps, self.spec.transit_speed_mps)
         task.tracker.speed_override_mps = None
+        task.loiter_until = None
         task.phase = "hold" if phase == "hold_until_eta" else phase
         if phase == "hold_until_eta":
-            task.hold_point = np.array(st.pos_enu_m, float)
+            task.hold_point = np.array([st.pos_enu_m[0], st.pos_enu_m[1], self.layer_alt[task.uid]])
         self._on_route(task.uid, wps)
 
     def _coordinate(self, tid: str) -> None:
@@ -487,9 +512,14 @@ class MissionController:
             high = 0.0
             if task.route is not None and task.route.length_m > 0:
                 high = min(task.route.high_threat_length_m * rem / task.route.length_m, rem)
+            # the planner's route, and the same route after 1..3 holding orbits here: the
+            # alternative routes that let an early striker wait for a late one
+            loop = 2.0 * math.pi * self.spec.jammer_orbit_radius_m
+            routes = tuple(eta_mod.RouteOption(rem + k * loop, high, label=f"loiter {k}" if k else "direct")
+                           for k in range(MAX_LOITER_ORBITS + 1))
             # plan inside the speed band by a margin, so the in-flight speed hold has the
             # authority to absorb turn geometry and acceleration time
-            options.append(eta_mod.EtaUAV(str(u), (eta_mod.RouteOption(rem, high),),
+            options.append(eta_mod.EtaUAV(str(u), routes,
                                           self.spec.v_min_mps + ETA_SPEED_MARGIN_MPS,
                                           self.spec.v_max_mps - ETA_SPEED_MARGIN_MPS, self.spec.c_fuel, self.spec.c_low, self.spec.c_high,
                                           return_waypoint=tuple(task.base)))
@@ -506,11 +536,21 @@ class MissionController:
                  ", ".join(f"UAV {s.uav_id} {s.speed_mps:.1f} m/s" for s in plan.schedules) + ")", None,
                  {"target": tid, "t_a_s": tgt.t_a, "t_amin_s": {k: t_now + v for k, v in plan.t_amin_s.items()},
                   "total_cost": plan.total_cost})
+        loop = 2.0 * math.pi * self.spec.jammer_orbit_radius_m
         for s in plan.schedules:
             task = self.tasks[int(s.uav_id)]
+            m = self.fleet.members[task.uid]
             task.t_a = tgt.t_a
             task.phase = "ingress"
             task.tracker.speed_override_mps = s.speed_mps
+            task.loiter_until = None
+            if s.route_index > 0:  # hold here for the chosen number of orbits first
+                task.loiter_until = t_now + s.route_index * loop / s.speed_mps
+                p = m.state.pos_enu_m
+                left = np.array([-math.sin(m.state.course_rad), math.cos(m.state.course_rad)])
+                task.hold_point = np.array([*(p[:2] + self.spec.jammer_orbit_radius_m * left), self.layer_alt[task.uid]])
+                self.log("loiter", f"UAV {task.uid} holds {s.route_index} orbit(s) before its run-in on {tid}",
+                         task.uid, {"orbits": s.route_index, "until_s": task.loiter_until})
         for d in plan.dropouts:
             u = int(d.uav_id)
             self.log("dropout", f"UAV {u} drops out of the strike on {tid}: {d.reason}", u)
@@ -523,7 +563,8 @@ class MissionController:
     def _go_home(self, task: Task, m: Member, st: UAVState, why: str) -> None:
         if task.phase == "egress":
             return
-        goal = np.array([task.base[0], task.base[1], max(task.base[2], self.spec.planner.z_min_m)])
+        goal = np.array([task.base[0], task.base[1], max(self.layer_alt.get(task.uid, task.base[2]),
+                                                          self.spec.planner.z_min_m)])
         self._send(task, m, st, goal, f"home ({why})", "egress")
         self.log("egress", f"UAV {task.uid} heads home: {why}", task.uid)
 
@@ -679,11 +720,9 @@ class MissionController:
             if task.target is None:
                 task.t_a = None
                 task.phase = "hold"
-                task.hold_point = np.array(m.state.pos_enu_m, float)
+                task.hold_point = np.array([m.state.pos_enu_m[0], m.state.pos_enu_m[1], self.layer_alt[u]])
                 continue
-            tgt = self.targets[task.target]
-            self._send(task, m, m.state, np.array([tgt.pos[0], tgt.pos[1], self._strike_alt()]),
-                       f"re-allocated to {task.target}", "hold_until_eta")
+            self._send(task, m, m.state, self._aim(task), f"re-allocated to {task.target}", "hold_until_eta")
         for tid in changed:
             if tid in self.targets and self.targets[tid].destroyed_t is None:
                 self._coordinate(tid)
@@ -779,16 +818,13 @@ class MissionController:
     def summary(self, sim_time_s: float) -> dict[str, Any]:
         targets, eta = [], {}
         for t in self.targets.values():
-            strikers = sorted({u for u, task in self.tasks.items() if task.target == t.id or u in t.assigned}
-                              | set(t.assigned))
-            arrivals = {str(u): round(self.tasks[u].arrival_t, 3) for u in strikers
-                        if self.tasks[u].arrival_t is not None and (self.tasks[u].target == t.id)}
+            arrivals = {str(u): round(a, 3) for u, a in sorted(t.arrivals.items())}
             targets.append({"id": t.id, "value": t.value, "demand": t.demand,
-                            "assigned_uavs": [u for u in strikers if self.tasks[u].target == t.id],
+                            "assigned_uavs": list(t.ever_assigned),
                             "destroyed": t.destroyed_t is not None,
                             "time_destroyed_s": None if t.destroyed_t is None else round(t.destroyed_t, 3),
                             "arrival_times_s": arrivals})
-            vals = list(arrivals.values())
+            vals = list(t.arrivals.values())
             eta[t.id] = {"planned_t_a_s": None if t.t_a is None else round(t.t_a, 3),
                          "rule": t.eta_rule, "n_arrived": len(vals),
                          "arrival_spread_s": round(max(vals) - min(vals), 3) if len(vals) >= 2 else None}

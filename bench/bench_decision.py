@@ -1,6 +1,6 @@
 """Decision-layer benchmark: planner, re-planner, allocator. Prints figures side by side.
 
-Run: ``/work/venv/bin/python bench/decision.py [--cases N] [--seed S] [--clock cpu|wall]``.
+Run: ``/work/venv/bin/python bench/bench_decision.py [--cases N] [--seed S] [--clock cpu|wall]``.
 Times are per call; by default CPU time of this process (``time.process_time``), which is
 robust to other jobs sharing the machine; ``--clock wall`` uses ``time.perf_counter``.
 Ratios are measured in the same run on the same inputs.

@@ -8,7 +8,7 @@
 Prints JSBSim steps/s for both, the ratio b/a (goal >= 0.85), the real-time factor of
 (b) for 32 aircraft on one core (goal >= 25x) and peak RSS. Run::
 
-    python bench/flight.py [--sim-s 120] [--repeat 3]
+    python bench/bench_flight.py [--sim-s 120] [--repeat 3]
 """
 
 from __future__ import annotations
