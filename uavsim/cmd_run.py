@@ -30,6 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="pace the sim at X times wall clock, for live viewing (default: as fast as possible)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value by dotted key, e.g. --set duration_s=120 (repeatable)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="do not write the situation map and 3-D trajectory PNGs at the end")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=_run)
 
@@ -61,11 +63,19 @@ def _run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("logs") / sc.name
     summary = run_scenario(sc, seed=args.seed, out_dir=out, progress=not args.quiet,
                            gcs_url=args.gcs, realtime=args.realtime)
-    print_outcome(summary, out)
+    pngs: list[Path] = []
+    if not args.no_plots:
+        from uavsim.plots import plot_run
+
+        try:
+            pngs = list(plot_run(out / "run.mcap", out))
+        except Exception as exc:  # a plot failure must not lose a finished run
+            print(f"uavsim: warning: plots not written: {exc}", file=sys.stderr)
+    print_outcome(summary, out, pngs)
     return 0
 
 
-def print_outcome(summary: dict, out: Path) -> None:
+def print_outcome(summary: dict, out: Path, pngs: list[Path] | None = None) -> None:
     """A short outcome table on stdout."""
     from rich.console import Console
     from rich.table import Table
@@ -80,6 +90,20 @@ def print_outcome(summary: dict, out: Path) -> None:
         t.add_row(str(u["id"]), u["type"], u["status"], f"{u['distance_m'] / 1000:.1f}",
                   f"{u['fuel_used_kg']:.2f}", f(tr["cross_track_rms_m"]), f(tr["altitude_rms_m"]),
                   f(tr["airspeed_rms_mps"]))
-    con = Console(file=sys.stdout)
+    con = Console(file=sys.stdout, width=120)
     con.print(t)
-    con.print(f"wrote {out / 'summary.json'} and {out / 'run.mcap'}")
+    if "targets" in summary:
+        mt = Table(title=f"mission: {'SUCCESS' if summary.get('success') else 'not all targets destroyed'}, "
+                         f"{summary['mission_time_s']:.0f} s, {len(summary.get('losses', []))} UAV(s) lost")
+        for col in ("target", "value", "strikers", "t_a planned s", "arrivals s", "spread s", "destroyed at s"):
+            mt.add_column(col, justify="right")
+        for tg in summary["targets"]:
+            e = summary["eta"][tg["id"]]
+            arr = ", ".join(f"{v:.1f}" for v in tg["arrival_times_s"].values()) or "-"
+            mt.add_row(tg["id"], f"{tg['value']:g}", ",".join(map(str, tg["assigned_uavs"])) or "-",
+                       "-" if e["planned_t_a_s"] is None else f"{e['planned_t_a_s']:.1f}", arr,
+                       "-" if e["arrival_spread_s"] is None else f"{e['arrival_spread_s']:.2f}",
+                       "-" if tg["time_destroyed_s"] is None else f"{tg['time_destroyed_s']:.1f}")
+        con.print(mt)
+    con.print(f"wrote {out / 'summary.json'} and {out / 'run.mcap'}"
+              + (f" and {len(pngs)} plot(s)" if pngs else ""))

@@ -56,7 +56,7 @@ ETA_SPEED_MARGIN_MPS = 2.0
 
 #: After the split each UAV of a group flies its own altitude layer, this far apart [m]:
 #: strikers converging on one target, or jammers sharing a station sector, never share a level.
-LAYER_M = 25.0
+LAYER_M = 40.0
 
 #: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
 MAX_LOITER_ORBITS = 3
@@ -227,6 +227,20 @@ class MissionController:
                 self.tasks[u] = Task(u, UAV_CLASS.get(m.spec.type, "A"), gm.group, np.asarray(base, float))
                 self._on_route(u, wps)
 
+    def planned_jam_factors(self) -> dict[str, float] | None:
+        """Radar range factors with every assigned jammer radiating from its station: the
+        picture the strikers' routes are planned in (the planner's jam hook). None when the
+        mission does not jam or no jammer is assigned yet."""
+        if not self.spec.engagement.jamming:
+            return None
+        on = {u: EngagedUAV(UAVState(pos_enu_m=np.asarray(t.station, float)), "A", self.spec.rcs_m2,
+                            jammer=self.jammer, jamming_on=True)
+              for u, t in self.tasks.items()
+              if t.role == "jammer" and t.station is not None and self.fleet.members[u].alive}
+        if not on:
+            return None
+        return self.engagement.jamming_factors(on)
+
     def _plan(self, m: Member, start: np.ndarray, heading: float, goal: np.ndarray, *, why: str,
               quiet: bool = False) -> Route | None:
         """Plan ``start -> goal`` for ``m``; None (and a logged reason) when it cannot."""
@@ -236,7 +250,8 @@ class MissionController:
         start[2] = min(max(start[2], p.z_min_m), p.z_max_m)
         goal[2] = min(max(goal[2], p.z_min_m), p.z_max_m)
         try:
-            r = plan_route(self.field, start, heading, goal, self._limits(m), self._config())
+            r = plan_route(self.field, start, heading, goal, self._limits(m), self._config(),
+                           jam_factors=self.planned_jam_factors())
         except DecisionError as exc:
             self.log("plan_failed", f"UAV {m.id}: {why}: {exc}", m.id)
             return None
@@ -263,8 +278,9 @@ class MissionController:
 
     def _allocate_initial(self) -> None:
         """Satisficing allocation of strikers to targets and jammers to radars, from the IPs."""
-        self._allocate_strikers(self._ip_positions("B"), reason="initial allocation")
+        # jammers first: the strikers' routes are costed in the jammed radar picture
         self._allocate_jammers(self._ip_positions("A"), reason="initial allocation")
+        self._allocate_strikers(self._ip_positions("B"), reason="initial allocation")
 
     def _pk(self, u: alloc.UAV, t: alloc.Target) -> float:
         return self.spec.engagement.p_kill_weapon
@@ -286,7 +302,8 @@ class MissionController:
         targets_ = [alloc.Target(t.id, (float(t.pos[0]), float(t.pos[1]), alt), "ground", t.value,
                                  t.demand, ("B",)) for t in tlist]
         est = alloc.planner_estimator(self.field, self._limits(self.fleet.members[cands[0][0]]),
-                                      self._config(), self._pk, attack_threat=self._attack_threat)
+                                      self._config(), self._pk, attack_threat=self._attack_threat,
+                                      jam_factors=self.planned_jam_factors())
         try:
             problem, pairs = alloc.build_problem(uavs, targets_, est)
             weights = alloc.SatisficingWeights(boldness=self.spec.boldness)
@@ -459,6 +476,7 @@ class MissionController:
     def _split(self, g: GroupState, t_s: float, states: dict[int, UAVState]) -> None:
         g.phase, g.split_t = "split", t_s
         self.log("split", f"group {g.name} splits at the IP", None, {"group": g.name})
+        self._uncross(g, states)
         for u in g.members:
             m = self.fleet.members[u]
             if not m.alive:
@@ -476,6 +494,52 @@ class MissionController:
                 self.log("hold", f"UAV {u} holds at the IP in reserve", u)
         for tid in sorted({self.tasks[u].target for u in g.members if self.tasks[u].target}):
             self._coordinate(tid)
+
+    def _uncross(self, g: GroupState, states: dict[int, UAVState]) -> None:
+        """Re-match the group's jammers to its stations and strikers to its target slots by
+        least total distance from where they are now.
+
+        The allocation was made for the whole group at the IP, so members of one class are
+        interchangeable there; a minimum-total-length matching has no two crossing straight
+        paths, so the fan-out from the formation does not cross tracks.
+        """
+        from scipy.optimize import linear_sum_assignment
+
+        live = [u for u in g.members if self.fleet.members[u].alive]
+        for role in ("jammer", "striker"):
+            uids = [u for u in live if self.tasks[u].role == role]
+            if len(uids) < 2:
+                continue
+            if role == "jammer":
+                goals = [(self.tasks[u].radar, self.tasks[u].station) for u in uids]
+                pts = np.array([st[:2] for _, st in goals])
+            else:
+                goals = [self.tasks[u].target for u in uids]
+                pts = np.array([self.targets[t].pos[:2] for t in goals])
+            here = np.array([states[u].pos_enu_m[:2] for u in uids])
+            cost = np.linalg.norm(here[:, None, :] - pts[None, :, :], axis=2)
+            rows, cols = linear_sum_assignment(cost)
+            if np.all(cols == np.arange(len(uids))):
+                continue
+            for i, j in zip(rows, cols):
+                task = self.tasks[uids[i]]
+                if role == "jammer":
+                    task.radar, task.station = goals[j][0], np.array(goals[j][1], float)
+                else:
+                    old, new = task.target, goals[j]
+                    if old != new:
+                        self.targets[old].assigned.remove(task.uid)
+                        if task.uid in self.targets[old].ever_assigned:
+                            self.targets[old].ever_assigned.remove(task.uid)
+                        task.target = new
+            if role == "striker":
+                for i, j in zip(rows, cols):
+                    u, t = uids[i], goals[j]
+                    for lst in (self.targets[t].assigned, self.targets[t].ever_assigned):
+                        if u not in lst:
+                            lst.append(u)
+            self.log("uncross", f"group {g.name}: {role}s re-matched to their goals by least total distance",
+                     None, {"uavs": uids, "goals": [str(goals[j][0] if role == "jammer" else goals[j]) for j in cols]})
 
     def _aim(self, task: Task) -> np.ndarray:
         """The striker's goal: over its target, at its own altitude layer."""
@@ -632,10 +696,13 @@ class MissionController:
         st = m.state
         goal = tracker.waypoints[-1]
         try:
+            jam = self.planned_jam_factors()
             if previous is not None:
-                r = replan(previous, self.field, st.pos_enu_m, st.course_rad, self._limits(m), self._config())
+                r = replan(previous, self.field, st.pos_enu_m, st.course_rad, self._limits(m), self._config(),
+                           jam_factors=jam)
             else:
-                r = plan_route(self.field, st.pos_enu_m, st.course_rad, goal, self._limits(m), self._config())
+                r = plan_route(self.field, st.pos_enu_m, st.course_rad, goal, self._limits(m), self._config(),
+                               jam_factors=jam)
         except DecisionError as exc:
             self.log("replan_failed", f"UAV {m.id}: {why}: {exc}", m.id)
             return None
@@ -828,7 +895,11 @@ class MissionController:
             eta[t.id] = {"planned_t_a_s": None if t.t_a is None else round(t.t_a, 3),
                          "rule": t.eta_rule, "n_arrived": len(vals),
                          "arrival_spread_s": round(max(vals) - min(vals), 3) if len(vals) >= 2 else None}
+        spreads = [e["arrival_spread_s"] for e in eta.values() if e["arrival_spread_s"] is not None]
         return {
+            # the raid succeeded when every target was destroyed
+            "success": all(t.destroyed_t is not None for t in self.targets.values()),
+            "arrival_spread_s": max(spreads) if spreads else None,
             "mission_time_s": round(self.mission_end_t if self.mission_end_t is not None else sim_time_s, 3),
             "targets": targets,
             "eta": eta,

@@ -242,7 +242,9 @@ def _handle_gcs_command(fleet: Fleet, controllers: list, cmd: Any, log: Callable
     from uavsim.guidance import RouteTracker
 
     home, here = m.spec.position_enu_m, m.state.pos_enu_m
-    speed = m.tracker.v_cmd_mps if m.tracker is not None else m.spec.speed_mps
+    speed = m.tracker.v_route_mps if m.tracker is not None else m.spec.speed_mps
+    if not (math.isfinite(speed) and speed > 0.0):
+        speed = m.spec.speed_mps
     for ctl in controllers:  # hand the UAV to the route controller, away from its group
         if isinstance(ctl, RouteController):
             ctl.exclude.discard(cmd.sysid)

@@ -1,0 +1,100 @@
+"""Situation plots: files exist, are non-trivial, and every UAV track is actually drawn."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.colors as mcolors  # noqa: E402
+import matplotlib.image as mimg  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from uavsim import cli  # noqa: E402
+from uavsim.frames import Origin  # noqa: E402
+from uavsim.mcap_read import read_events, read_routes, read_states, read_world  # noqa: E402
+from uavsim.plots import situation_figure, trajectories_3d_figure  # noqa: E402
+from uavsim.synth import demo_world, fleet_circles, fleet_states  # noqa: E402
+from uavsim.telemetry import Telemetry  # noqa: E402
+
+ORIGIN = Origin(51.0, -1.0, 50.0)
+N_UAV = 5
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("plots")
+    circles = fleet_circles(N_UAV, spacing_m=400.0)
+    tel = Telemetry(out, ORIGIN, [(i, "A-ew" if i <= 3 else "B-strike") for i in circles])
+    tel.on_start(demo_world(ORIGIN, circles))
+    for k in range(400):  # 20 s: arcs of roughly 0.4-0.6 rad
+        t = k * 0.05
+        tel.on_tick(t, fleet_states(circles, t, ORIGIN))
+        if k == 200:
+            tel.on_event(t, "detected", "radar R1 tracks uav 2", 2)
+    tel.close()
+    return out / "run.mcap"
+
+
+def test_plot_command_writes_nontrivial_pngs(run, tmp_path):
+    assert cli.main(["plot", str(run), "-o", str(tmp_path)]) == 0
+    for name in ("situation.png", "trajectories_3d.png"):
+        p = tmp_path / name
+        assert p.stat().st_size > 30_000
+        img = mimg.imread(p)
+        assert img.shape[0] >= 600 and img.shape[1] >= 800
+        # far from blank: many distinct colours
+        assert len(np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 200
+
+
+def _pixel_hits(fig, ax, xy_km: np.ndarray, color) -> float:
+    """Fraction of track points whose pixel neighbourhood shows the track's colour."""
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(float) / 255.0
+    h = rgba.shape[0]
+    target = np.array(mcolors.to_rgb(color))
+    pix = ax.transData.transform(xy_km)
+    hits = 0
+    for x, y in pix:
+        r, c = int(round(h - y)), int(round(x))
+        win = rgba[max(r - 2, 0) : r + 3, max(c - 2, 0) : c + 3]
+        hits += np.min(np.linalg.norm(win - target, axis=-1)) < 0.12
+    return hits / len(pix)
+
+
+def test_every_uav_track_is_drawn(run):
+    states = read_states(run)
+    world = read_world(run)
+    fig = situation_figure(states, world, read_routes(run), read_events(run))
+    ax = fig.axes[0]
+    lines = {ln.get_gid(): ln for ln in ax.get_lines() if ln.get_gid()}
+    for sid in range(1, N_UAV + 1):
+        ln = lines[f"track-{sid}"]
+        np.testing.assert_allclose(ln.get_xydata(), states[sid]["pos_enu_m"][:, :2] / 1000.0)
+        assert f"planned-{sid}" in lines
+        pts = states[sid]["pos_enu_m"][5:-5:10, :2] / 1000.0
+        assert _pixel_hits(fig, ax, pts, ln.get_color()) > 0.8, f"track {sid} not visible"
+    # threat rings and zones are drawn as patches (radar, weapon r_max and r_min, nfz, weather)
+    assert len(ax.patches) >= 5
+    plt.close(fig)
+    fig3 = trajectories_3d_figure(states, world, read_routes(run))
+    gids = {ln.get_gid() for ln in fig3.axes[0].get_lines()}
+    assert {f"track-{i}" for i in range(1, N_UAV + 1)} <= gids
+    plt.close(fig3)
+
+
+def test_plot_of_empty_log_is_a_user_error(tmp_path, capsys):
+    tel = Telemetry(tmp_path, ORIGIN, [(1, "A")])
+    tel.close()
+    assert cli.main(["plot", str(tmp_path / "run.mcap")]) == 2
+    assert "no UAV state" in capsys.readouterr().err
+
+
+def test_uav_class_from_type_names():
+    from uavsim.foxglove_msgs import uav_class
+
+    assert [uav_class(n) for n in ("ew_uav", "strike_uav", "A-ew", "B", "b_strike", "scout", "")] == [
+        "A", "B", "A", "B", "B", "", ""]
