@@ -119,3 +119,38 @@ def test_cli_run_writes_outputs(tmp_path):
     assert math.isclose(s["sim_time_s"], 20.0, abs_tol=0.06)
     assert (tmp_path / "run.mcap").stat().st_size > 1000
     assert "route_demo" in r.stdout
+
+
+def test_gcs_rtl_sends_that_uav_home(tmp_path):
+    """A pymavlink GCS on loopback commands RTL for UAV 2: it is acknowledged, logged, and
+    UAV 2 turns for its launch point while UAV 1 flies its route on."""
+    from pymavlink.dialects.v20 import common as mavlink2
+    from test_mavlink import Gcs
+
+    from uavsim.mcap_log import read_events
+
+    gcs = Gcs()
+    sent = {}
+
+    def operator(t_s, fleet):
+        gcs.drain()
+        if t_s >= 60.0 and not sent and gcs.peer is not None:
+            gcs.send(gcs.tx.command_long_encode(2, 1, mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                                                0, 0, 0, 0, 0, 0, 0, 0))
+            sent["t"] = t_s
+            sent["pos2"] = fleet.members[2].state.pos_enu_m.copy()
+
+    sc = _two_aircraft(tmp_path, low_route=False)
+    s = run_scenario(sc, out_dir=tmp_path / "out", gcs_url=gcs.url, on_tick=operator)
+    gcs.close()
+    acks = [m for m in gcs.msgs if m.get_type() == "COMMAND_ACK" and m.get_srcSystem() == 2]
+    assert acks and acks[0].result == mavlink2.MAV_RESULT_ACCEPTED
+    assert s["events"].get("rtl") == 1
+    rtl = [e for e in read_events(tmp_path / "out" / "run.mcap") if e["kind"] == "rtl"]
+    assert rtl and rtl[0]["uav_id"] == 2 and rtl[0]["t_s"] - sent["t"] <= 0.5  # the link polls at 5 Hz
+    home = sc.aircraft[1].position_enu_m
+    by_id = {u["id"]: u for u in s["uavs"]}
+    d_then = np.linalg.norm(sent["pos2"][:2] - home[:2])
+    d_end = np.linalg.norm(np.array(by_id[2]["final_position_enu_m"])[:2] - home[:2])
+    assert d_then > 2000.0 and d_end < 700.0  # home, and circling it
+    assert by_id[1]["final_position_enu_m"][0] > 4000.0  # UAV 1 still on its first leg east

@@ -22,6 +22,9 @@ from uavsim.guidance import Autopilot, RouteTracker
 from uavsim.scenario import AircraftSpec, Scenario
 from uavsim.state import Commands, UAVState
 
+#: Radius of the orbit an aircraft flies at the end of an open route it must hold at [m].
+LOITER_RADIUS_M = 600.0
+
 #: Tracking statistics skip the first seconds of a run (capture transients).
 TRACKING_SETTLE_S = 30.0
 
@@ -65,6 +68,8 @@ class Member:
     tracking: TrackingStats = field(default_factory=TrackingStats)
     end_reason: str = ""
     end_time_s: float | None = None
+    #: Orbit centre ENU [m] once an open route is done (e.g. home after a GCS RTL).
+    loiter_at: np.ndarray | None = None
 
     @property
     def id(self) -> int:
@@ -175,6 +180,11 @@ class RouteController:
             if uid in self.exclude or m.tracker is None or not m.alive:
                 continue
             st = states[uid]
+            if m.loiter_at is not None and m.tracker.done:
+                c = m.loiter_at
+                out[uid] = m.autopilot.track_orbit(st, c, LOITER_RADIUS_M, True, float(c[2]),
+                                                   m.tracker.v_route_mps, dt_s)
+                continue
             out[uid] = m.tracker.update(st, dt_s)
             if t_s >= TRACKING_SETTLE_S and m.tracker.on_straight:
                 tr = m.tracker

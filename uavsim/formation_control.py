@@ -363,6 +363,7 @@ class FormationController:
             raise FormationError(f"group {group.name!r} has scripted losses but no kill callback was given")
         self.group = group
         self._kill = kill
+        self._released: set[int] = set()
         self._losses = list(group.losses)
         self.params = group.params
         self.autopilots = autopilots
@@ -443,8 +444,14 @@ class FormationController:
         self._active = Reconfig(kind, t_s, detail=detail)
         self.log.reconfigs.append(self._active)
 
+    def release(self, uid: int) -> None:
+        """Let member ``uid`` leave the group (e.g. a GCS RTL): from the next tick the group
+        re-forms without it, as after a loss, and no longer commands it."""
+        if uid in self.alive:
+            self._released.add(uid)
+
     def _handle_losses(self, t_s: float, states: Mapping[int, UAVState]) -> bool:
-        alive = [m for m in self.alive if m in states and states[m].status == "ok"]
+        alive = [m for m in self.alive if m in states and states[m].status == "ok" and m not in self._released]
         lost = [m for m in self.alive if m not in alive]
         if not lost:
             return False

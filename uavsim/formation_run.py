@@ -34,7 +34,8 @@ def formation_controllers(sc: Scenario, fleet: Fleet, log: Callable[..., None]
                                 "has no route (give its aircraft entry a route)")
         aps = {u: fleet.members[u].autopilot for u in g.members}
         ctls.append(FormationController(g, aps, lead.tracker, hand_over=route_hand_over(aps),
-                                        next_waypoint=route_next_waypoint))
+                                        next_waypoint=route_next_waypoint,
+                                        kill=lambda u, why: _kill(fleet, log, u, why)))
     if not ctls:
         return [], []
 
@@ -45,3 +46,9 @@ def formation_controllers(sc: Scenario, fleet: Fleet, log: Callable[..., None]
         return {"formation": {"groups": blocks}}
 
     return ctls, [summary]
+
+
+def _kill(fleet: Fleet, log: Callable[..., None], uid: int, why: str) -> None:
+    """A scripted loss: end the aircraft and log it."""
+    fleet.mark(uid, "lost", why)
+    log(fleet.t_s, "uav_lost", f"UAV {uid} lost: {why}", uid)

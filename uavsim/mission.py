@@ -40,7 +40,8 @@ from decision.threats import ThreatField
 from uavsim.engagement import (EngagedUAV, Engagement, EngagementParams, JammerPhysics,
                                StrikeTarget)
 from uavsim.fleet import Fleet, Member
-from uavsim.formation_control import FormationController, route_hand_over, route_next_waypoint
+from uavsim.formation_control import (FormationController, formation_summary, route_hand_over,
+                                      route_next_waypoint)
 from uavsim.formation_monitor import SeparationMonitor
 from uavsim.formation_scenario import parse_formations
 from uavsim.guidance import RouteTracker
@@ -217,7 +218,8 @@ class MissionController:
             tracker = RouteTracker(lead.autopilot, wps, self.spec.transit_speed_mps)
             aps = {u: fleet.members[u].autopilot for u in members}
             ctl = FormationController(gspec, aps, tracker, hand_over=route_hand_over(aps),
-                                      next_waypoint=route_next_waypoint)
+                                      next_waypoint=route_next_waypoint,
+                                      kill=lambda u, why: self._lose(u, why, self.t_s))
             self.groups[gm.group] = GroupState(gm.group, members, ip, np.asarray(base, float), ctl,
                                                transit_route=route)
             for k, u in enumerate(members):
@@ -826,9 +828,7 @@ class MissionController:
         if task is None or m is None or not m.alive:
             return False
         if task.phase == "formation":
-            g = self.groups[task.group]
-            if hasattr(g.controller, "release"):
-                g.controller.release(uid)
+            self.groups[task.group].controller.release(uid)
         if task.role == "striker" and task.target and not task.released:
             tgt = self.targets[task.target]
             if uid in tgt.assigned:
@@ -907,6 +907,8 @@ class MissionController:
             "jammer_allocation": self.jammer_info,
             "losses": self.losses,
             "replans": self.replans,
+            "formation": {g.name: formation_summary(g.controller.log, g.controller.monitor)
+                          for g in self.groups.values()},
             "separation": {"threshold_m": self.monitor.threshold_m, "events": self.monitor.count,
                            "min_separation_m": None if not math.isfinite(self.monitor.min_distance_m)
                            else round(self.monitor.min_distance_m, 3)},

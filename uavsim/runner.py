@@ -248,9 +248,10 @@ def _handle_gcs_command(fleet: Fleet, controllers: list, cmd: Any, log: Callable
     for ctl in controllers:  # hand the UAV to the route controller, away from its group
         if isinstance(ctl, RouteController):
             ctl.exclude.discard(cmd.sysid)
-        elif hasattr(ctl, "release"):
+        elif cmd.sysid in getattr(getattr(ctl, "group", None), "members", ()):
             ctl.release(cmd.sysid)
     m.tracker = RouteTracker(m.autopilot, np.array([here, home]), speed)
+    m.loiter_at = np.array(home, float)
     log(t_s, "rtl", f"UAV {m.id} returning to launch on GCS command", m.id)
     on_route(m.id, np.array([here, home]))
 
