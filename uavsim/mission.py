@@ -306,21 +306,14 @@ class MissionController:
         est = alloc.planner_estimator(self.field, self._limits(self.fleet.members[cands[0][0]]),
                                       self._config(), self._pk, attack_threat=self._attack_threat,
                                       jam_factors=self.planned_jam_factors())
-        try:
-            problem, pairs = alloc.build_problem(uavs, targets_, est)
-            weights = alloc.SatisficingWeights(boldness=self.spec.boldness)
-            result = alloc.allocate(problem, weights)
-            ref = alloc.allocate(problem, weights, method="milp")
-        except DecisionError as exc:
-            self.log("allocation_failed", f"strikers: {reason}: {exc}")
+        solved = self._solve(uavs, targets_, est, self.spec.boldness, f"strikers: {reason}")
+        if solved is None:
             return {}
-        gap = (ref.objective - result.objective) / abs(ref.objective) if ref.objective else 0.0
-        self.allocation_info = {"method": result.method, "objective": round(result.objective, 9),
-                                "milp_objective": round(ref.objective, 9), "gap": round(gap, 12),
-                                "pairs": [[int(u), t] for u, t in result.pairs], "reason": reason,
-                                "t_s": round(self.t_s, 3)}
+        result, info = solved
+        self.allocation_info = {**info, "reason": reason, "t_s": round(self.t_s, 3)}
         self.log("allocation", f"strikers ({reason}): " + ", ".join(f"UAV {u} -> {t}" for u, t in result.pairs)
-                 + f"; objective {result.objective:.4f} (MILP {ref.objective:.4f})", None, self.allocation_info)
+                 + f"; objective {result.objective:.4f} (MILP {info['milp_objective']:.4f})", None,
+                 self.allocation_info)
         out = {int(u): t for u, t in result.pairs}
         for u, _, _ in cands:
             task = self.tasks[u]
@@ -339,6 +332,23 @@ class MissionController:
                 self.log("reserve", f"UAV {u}: no target in its satisficing set is left for it; held in reserve", u)
         return out
 
+    def _solve(self, uavs: list, targets: list, est: Callable, boldness: float,
+               what: str) -> tuple[alloc.Allocation, dict[str, Any]] | None:
+        """Satisficing sets and the exact global allocation, checked against the MILP
+        reference on the same model; None (and a logged reason) when it cannot be solved."""
+        try:
+            problem, _ = alloc.build_problem(uavs, targets, est)
+            weights = alloc.SatisficingWeights(boldness=boldness)
+            result = alloc.allocate(problem, weights)
+            ref = alloc.allocate(problem, weights, method="milp")
+        except DecisionError as exc:
+            self.log("allocation_failed", f"{what}: {exc}")
+            return None
+        gap = (ref.objective - result.objective) / abs(ref.objective) if ref.objective else 0.0
+        return result, {"method": result.method, "objective": round(result.objective, 9),
+                        "milp_objective": round(ref.objective, 9), "gap": round(gap, 12),
+                        "pairs": [[int(u), t] for u, t in result.pairs]}
+
     def _allocate_jammers(self, cands: list[tuple[int, np.ndarray, float]], *, reason: str) -> dict[int, str]:
         if not cands or not self.field.radars or self.spec.jammers_per_radar == 0:
             return {}
@@ -350,17 +360,10 @@ class MissionController:
                 for u, p, h in cands]
         est = alloc.planner_estimator(self.field, self._limits(self.fleet.members[cands[0][0]]),
                                       self._config(), lambda u, t: 1.0)
-        try:
-            problem, _ = alloc.build_problem(uavs, radars, est)
-            weights = alloc.SatisficingWeights(boldness=self.spec.boldness)
-            result = alloc.allocate(problem, weights)
-            ref = alloc.allocate(problem, weights, method="milp")
-        except DecisionError as exc:
-            self.log("allocation_failed", f"jammers: {reason}: {exc}")
+        solved = self._solve(uavs, radars, est, self.spec.jammer_boldness, f"jammers: {reason}")
+        if solved is None:
             return {}
-        self.jammer_info = {"method": result.method, "objective": round(result.objective, 9),
-                            "milp_objective": round(ref.objective, 9),
-                            "pairs": [[int(u), r] for u, r in result.pairs]}
+        result, self.jammer_info = solved
         self.log("jammer_allocation", f"jammers ({reason}): " +
                  ", ".join(f"UAV {u} -> {r}" for u, r in result.pairs), None, self.jammer_info)
         out = {int(u): r for u, r in result.pairs}

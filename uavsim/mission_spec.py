@@ -13,6 +13,8 @@ Schema (ENU metres about the scenario origin, seconds, m/s, degrees where named)
     strike_deadline_s = 3000.0   # T_s: latest coordinated arrival (eq. 5)
     eta_rule = "min_cost"        # or "earliest" (eq. 6)
     boldness = 0.6               # satisficing boldness b (< 1 admits the lone-target case)
+    jammer_boldness = 0.45       # b for the jammer -> radar allocation (EW aircraft stand off,
+                                 # so they may accept costlier routes to reach every radar)
     jammers_per_radar = 2        # target demand of each radar for class-A jammers
     jammer_standoff_m = 14000.0  # jamming station distance from its radar
     jammer_orbit_radius_m = 900.0
@@ -71,7 +73,8 @@ from decision.threats import NoFlyZone, Radar, ThreatField, WeaponSite, WeatherZ
 from uavsim.scenario import Checker, Scenario, ScenarioError
 
 _MISSION_KEYS = {"rcs_m2", "v_min_mps", "v_max_mps", "transit_speed_mps", "release_range_m",
-                 "home_radius_m", "strike_deadline_s", "eta_rule", "boldness", "jammers_per_radar",
+                 "home_radius_m", "strike_deadline_s", "eta_rule", "boldness", "jammer_boldness",
+                 "jammers_per_radar",
                  "jammer_standoff_m", "jammer_orbit_radius_m", "fuel_reserve_factor", "c_fuel",
                  "c_low", "c_high", "planner", "groups"}
 _PLANNER_KEYS = {"leg_m", "min_leg_m", "max_turn_deg", "max_climb_deg", "z_min_m", "z_max_m", "w_threat"}
@@ -150,6 +153,7 @@ class MissionSpec:
     strike_deadline_s: float
     eta_rule: str
     boldness: float
+    jammer_boldness: float
     jammers_per_radar: int
     jammer_standoff_m: float
     jammer_orbit_radius_m: float
@@ -201,6 +205,7 @@ def parse_mission(sc: Scenario) -> MissionSpec:
         strike_deadline_s=c.positive(m, "strike_deadline_s", "mission", sc.duration_s),
         eta_rule=eta_rule,
         boldness=c.positive(m, "boldness", "mission", 0.6),
+        jammer_boldness=c.positive(m, "jammer_boldness", "mission", 0.45),
         jammers_per_radar=jpr,
         jammer_standoff_m=c.positive(m, "jammer_standoff_m", "mission", 14000.0),
         jammer_orbit_radius_m=c.positive(m, "jammer_orbit_radius_m", "mission", 900.0),
