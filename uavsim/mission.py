@@ -55,9 +55,15 @@ UAV_CLASS = {"ew_uav": "A", "strike_uav": "B"}
 #: The ETA coordinator plans within the speed band shrunk by this on each side [m/s].
 ETA_SPEED_MARGIN_MPS = 2.0
 
-#: After the split each UAV of a group flies its own altitude layer, this far apart [m]:
-#: strikers converging on one target, or jammers sharing a station sector, never share a level.
-LAYER_M = 40.0
+#: After the split each UAV of a group flies its own altitude layer, this far apart [m]
+#: (alternately above and below the transit altitude, the leader on it): strikers
+#: converging on one target, or paths crossing as the group fans out, never share a level.
+LAYER_M = 35.0
+
+#: The formation opens vertically onto those layers (slot heights D_h, eq. 9) when its
+#: leader is this much farther than the split radius from the IP [m], so every aircraft
+#: is on its layer before the group fans out.
+OPEN_DIST_M = 5500.0
 
 #: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
 MAX_LOITER_ORBITS = 3
@@ -100,6 +106,7 @@ class GroupState:
     base: np.ndarray
     controller: FormationController
     phase: str = "formation"        # formation | split
+    opened: bool = False            # slots moved onto the post-split altitude layers
     split_t: float | None = None
     transit_route: Route | None = None
 
@@ -222,8 +229,9 @@ class MissionController:
                                       kill=lambda u, why: self._lose(u, why, self.t_s))
             self.groups[gm.group] = GroupState(gm.group, members, ip, np.asarray(base, float), ctl,
                                                transit_route=route)
-            for k, u in enumerate(members):
-                self.layer_alt[u] = float(ip[2]) + LAYER_M * k
+            order = [gspec.leader] + [u for u in members if u != gspec.leader]
+            for k, u in enumerate(order):
+                self.layer_alt[u] = float(ip[2]) + LAYER_M * ((k + 1) // 2) * (1.0 if k % 2 else -1.0)
             for u in members:
                 m = fleet.members[u]
                 self.tasks[u] = Task(u, UAV_CLASS.get(m.spec.type, "A"), gm.group, np.asarray(base, float))
@@ -410,6 +418,9 @@ class MissionController:
                     continue
                 out.update(g.controller.commands(t_s, states, dt_s))
                 lead = states.get(g.controller.leader)
+                if g.opened or (lead is not None and g.controller.phase == "route" and g.controller.slots
+                                and np.hypot(*(lead.pos_enu_m[:2] - g.ip[:2])) < SPLIT_RADIUS_M + OPEN_DIST_M):
+                    self._open_vertically(g)
                 if lead is not None and g.controller.phase == "route" and (
                         np.hypot(*(lead.pos_enu_m[:2] - g.ip[:2])) < SPLIT_RADIUS_M or g.controller.tracker.done):
                     self._split(g, t_s, states)
@@ -499,6 +510,23 @@ class MissionController:
                 self.log("hold", f"UAV {u} holds at the IP in reserve", u)
         for tid in sorted({self.tasks[u].target for u in g.members if self.tasks[u].target}):
             self._coordinate(tid)
+
+    def _open_vertically(self, g: GroupState) -> None:
+        """Give every wingman's slot the height of its post-split layer (D_h of eq. 9).
+
+        Re-applied every tick once open: a re-layout after a loss must not undo it.
+        """
+        ctl = g.controller
+        h_lead = float(ctl.tracker.h_route_m) if math.isfinite(ctl.tracker.h_route_m) else self.layer_alt[ctl.leader]
+        for m, slot in list(ctl.slots.items()):
+            if m != ctl.leader and m in self.layer_alt:
+                dh = self.layer_alt[m] - self.layer_alt[ctl.leader]
+                if slot.d_h_m != dh:
+                    ctl.slots[m] = replace(slot, d_h_m=dh)
+        if not g.opened:
+            g.opened = True
+            self.log("open", f"group {g.name} opens vertically onto its altitude layers before the split",
+                     None, {"layers_m": {str(u): self.layer_alt[u] for u in g.members}, "leader_h_m": h_lead})
 
     def _uncross(self, g: GroupState, states: dict[int, UAVState]) -> None:
         """Re-match the group's jammers to its stations and strikers to its target slots by
