@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -77,8 +77,15 @@ class _EnuConverter:
                 (n * (1.0 - self._E2) + h) * sl)
 
     def __call__(self, lat_deg: float, lon_deg: float, h_m: float) -> tuple[float, float, float]:
-        x, y, z = self._ecef(math.radians(lat_deg), math.radians(lon_deg), h_m)
-        dx, dy, dz = x - self._x0, y - self._y0, z - self._z0
+        # _ecef inlined (the same operations in the same order): this runs per UAV per tick.
+        lat = math.radians(lat_deg)
+        lon = math.radians(lon_deg)
+        s = math.sin(lat)
+        n = self._A / math.sqrt(1.0 - self._E2 * s * s)
+        nhc = (n + h_m) * math.cos(lat)
+        dx = nhc * math.cos(lon) - self._x0
+        dy = nhc * math.sin(lon) - self._y0
+        dz = (n * (1.0 - self._E2) + h_m) * s - self._z0
         sl, cl, so, co = self._sl, self._cl, self._so, self._co
         t = co * dx + so * dy
         return (-so * dx + co * dy, -sl * t + cl * dz, cl * t + sl * dz)
@@ -239,6 +246,15 @@ _STATE_PROPS = (
     "ap/throttle-lever-norm",           # 19 (the lever, same scale as Commands.throttle)
     "velocities/ve-fps",                # 20
 )
+
+# state() builds UAVState positionally (a third cheaper than by keyword, per UAV per tick);
+# this guard turns a reordering of its fields into an import error instead of swapped values.
+_UAVSTATE_FIELDS = ("t_s", "pos_enu_m", "vel_enu_mps", "lat_deg", "lon_deg", "alt_msl_m",
+                    "alt_agl_m", "roll_rad", "pitch_rad", "yaw_rad", "course_rad", "p_rps",
+                    "q_rps", "r_rps", "nz_g", "airspeed_mps", "groundspeed_mps", "alpha_rad",
+                    "beta_rad", "fuel_kg", "throttle", "status")
+if tuple(f.name for f in fields(UAVState))[:len(_UAVSTATE_FIELDS)] != _UAVSTATE_FIELDS:
+    raise ImportError("uavsim.state.UAVState fields were reordered; update uavsim.airframe.state()")
 
 
 class Airframe:
@@ -491,13 +507,40 @@ class Airframe:
         self._check_block(n_steps * self.dt_s)
         return self.status
 
+    def advance(self, n_steps: int) -> UAVState:
+        """:meth:`run` ``n_steps`` then :meth:`state` — the same result, one property read.
+
+        The fleet loop's step: the crash checks and the state share a single read of the
+        JSBSim properties instead of two.
+        """
+        if self.status != "ok" or not self._trimmed:
+            self.run(n_steps)             # no-op / raises exactly as run() does
+            return self.state()
+        run = self._fdm.run
+        try:
+            for _ in range(n_steps):
+                run()
+        except jsbsim.BaseError as exc:
+            self._crash(f"JSBSim error: {exc}")
+            return self.state()
+        v = [n.get_double_value() for n in self._state_nodes]
+        self._check_flight(v[4], v[15], v[20], v[8], v[12], n_steps * self.dt_s)
+        if self.status != "ok":
+            return self.state()
+        return self._state_from(v)
+
     def _check_block(self, block_s: float) -> None:
         nodes = self._state_nodes
-        agl_m = nodes[4].get_double_value() * FT_TO_M
-        vt_mps = nodes[15].get_double_value() * FT_TO_M
-        ve_mps = nodes[20].get_double_value() * FT_TO_M
-        phi = nodes[8].get_double_value()
-        q = nodes[12].get_double_value()
+        self._check_flight(nodes[4].get_double_value(), nodes[15].get_double_value(),
+                           nodes[20].get_double_value(), nodes[8].get_double_value(),
+                           nodes[12].get_double_value(), block_s)
+
+    def _check_flight(self, agl_ft: float, vt_fps: float, ve_fps: float, phi: float, q: float,
+                      block_s: float) -> None:
+        """Crash checks on AGL [ft], true / equivalent airspeed [ft/s], bank, pitch rate [rad(/s)]."""
+        agl_m = agl_ft * FT_TO_M
+        vt_mps = vt_fps * FT_TO_M
+        ve_mps = ve_fps * FT_TO_M
         if not (math.isfinite(agl_m) and math.isfinite(vt_mps) and math.isfinite(phi) and math.isfinite(q)):
             self._crash("NaN in the flight state")
         elif agl_m <= CRASH_AGL_M:
@@ -528,27 +571,31 @@ class Airframe:
         if not self._trimmed:
             raise AirframeError(f"{self.type_name}: call trim() before state()")
         if self.status != "ok":
-            last = self._last_state if self._last_state is not None else UAVState()
-            if last.status != self.status:
-                last = replace(last, status=self.status)
-                self._last_state = last
-            return last
-        v = [n.get_double_value() for n in self._state_nodes]
+            return self._last_good_state()
+        return self._state_from([n.get_double_value() for n in self._state_nodes])
+
+    def _last_good_state(self) -> UAVState:
+        last = self._last_state if self._last_state is not None else UAVState()
+        if last.status != self.status:
+            last = replace(last, status=self.status)
+            self._last_state = last
+        return last
+
+    def _state_from(self, v: list[float]) -> UAVState:
+        """The state from the values of :data:`_STATE_PROPS` (JSBSim units), or a crash on NaN."""
         if not math.isfinite(sum(v)):         # NaN or inf anywhere
             self._crash("NaN in the flight state")
-            return self.state()
-        lat, lon, h_m = v[1], v[2], v[3] * FT_TO_M
+            return self._last_good_state()
+        (t_s, lat, lon, h_ft, agl_ft, vn_fps, ve_fps, vd_fps, phi, theta, psi, p, q, r, nz,
+         vt_fps, alpha, beta, fuel_lbs, throttle, _) = v
+        h_m = h_ft * FT_TO_M
         e, n, u = self._enu(lat, lon, h_m)
-        vn, ve, vd = v[5] * FT_TO_M, v[6] * FT_TO_M, v[7] * FT_TO_M
-        s = UAVState(
-            t_s=v[0], pos_enu_m=np.array((e, n, u)), vel_enu_mps=np.array((ve, vn, -vd)),
-            lat_deg=lat, lon_deg=lon, alt_msl_m=h_m, alt_agl_m=v[4] * FT_TO_M,
-            roll_rad=v[8], pitch_rad=v[9], yaw_rad=psi_to_yaw_enu(v[10]),
-            course_rad=math.atan2(vn, ve), p_rps=v[11], q_rps=v[12], r_rps=v[13], nz_g=v[14],
-            airspeed_mps=v[15] * FT_TO_M, groundspeed_mps=math.hypot(vn, ve),
-            alpha_rad=v[16], beta_rad=v[17], fuel_kg=v[18] * LBS_TO_KG, throttle=v[19],
-            status=self.status,
-        )
+        vn, ve, vd = vn_fps * FT_TO_M, ve_fps * FT_TO_M, vd_fps * FT_TO_M
+        # Positional, in the order checked against _UAVSTATE_FIELDS at import.
+        s = UAVState(t_s, np.array((e, n, u)), np.array((ve, vn, -vd)), lat, lon, h_m,
+                     agl_ft * FT_TO_M, phi, theta, psi_to_yaw_enu(psi), math.atan2(vn, ve),
+                     p, q, r, nz, vt_fps * FT_TO_M, math.hypot(vn, ve), alpha, beta,
+                     fuel_lbs * LBS_TO_KG, throttle, self.status)
         self._last_state = s
         return s
 

@@ -135,21 +135,25 @@ class Fleet:
         """
         ended: list[tuple[int, str]] = []
         n = self.n_block
+        sqrt = math.sqrt
         for uid, m in self.members.items():
-            if not m.alive:
+            prev = m.state
+            if prev.status != "ok":       # not m.alive, without the property call
                 continue
+            af = m.airframe
             cmd = commands.get(uid)
             if cmd is not None:
-                m.airframe.set_commands(cmd)
-            m.airframe.run(n)
-            prev = m.state
-            m.state = m.airframe.state()
-            d = m.state.pos_enu_m - prev.pos_enu_m
-            m.distance_m += float(math.sqrt(d @ d))
-            if m.state.status != "ok":
-                m.end_reason = m.end_reason or m.airframe.crash_reason
-                m.end_time_s = m.state.t_s
-                ended.append((uid, m.state.status))
+                af.set_commands(cmd)
+            st = m.state = af.advance(n)
+            # Plain floats: numpy on two 3-vectors costs more than the whole sum.
+            x0, y0, z0 = prev.pos_enu_m.tolist()
+            x1, y1, z1 = st.pos_enu_m.tolist()
+            dx, dy, dz = x1 - x0, y1 - y0, z1 - z0
+            m.distance_m += sqrt(dx * dx + dy * dy + dz * dz)
+            if st.status != "ok":
+                m.end_reason = m.end_reason or af.crash_reason
+                m.end_time_s = st.t_s
+                ended.append((uid, st.status))
         self.t_s += self.guidance_dt_s
         return ended
 
@@ -176,19 +180,22 @@ class RouteController:
 
     def commands(self, t_s: float, states: dict[int, UAVState], dt_s: float) -> dict[int, Commands]:
         out: dict[int, Commands] = {}
+        exclude = self.exclude
+        settled = t_s >= TRACKING_SETTLE_S
         for uid, m in self.fleet.members.items():
-            if uid in self.exclude or m.tracker is None or not m.alive:
+            tr = m.tracker
+            if tr is None or uid in exclude or m.state.status != "ok":
                 continue
             st = states[uid]
-            if m.loiter_at is not None and m.tracker.done:
+            if m.loiter_at is not None and tr.done:
                 c = m.loiter_at
                 out[uid] = m.autopilot.track_orbit(st, c, LOITER_RADIUS_M, True, float(c[2]),
-                                                   m.tracker.v_route_mps, dt_s)
+                                                   tr.v_route_mps, dt_s)
                 continue
-            out[uid] = m.tracker.update(st, dt_s)
-            if t_s >= TRACKING_SETTLE_S and m.tracker.on_straight:
-                tr = m.tracker
-                m.tracking.add(tr.cross_track_m, st.pos_enu_m[2] - tr.h_cmd_m, st.airspeed_mps - tr.v_cmd_mps)
+            out[uid] = tr.update(st, dt_s)
+            if settled and tr.on_straight:
+                m.tracking.add(tr.cross_track_m, float(st.pos_enu_m[2]) - tr.h_cmd_m,
+                               st.airspeed_mps - tr.v_cmd_mps)
         return out
 
 

@@ -148,6 +148,8 @@ class MissionController:
         self.sc, self.spec, self.fleet = sc, spec, fleet
         self._log_fn = log
         self._on_route = on_route or (lambda uid, wp: None)
+        #: Called after the threat picture changes (pop-up threat); the runner re-logs the world.
+        self.on_world_change: Callable[[], None] = lambda: None
         self.field: ThreatField = spec.threats
         self.t_s = 0.0
         self._tick = 0
@@ -686,6 +688,7 @@ class MissionController:
         what = (f"radar {ev.radar.id}" if ev.radar is not None else
                 f"weapon site {ev.weapon.id}" if ev.weapon is not None else f"no-fly zone {ev.no_fly.id}")
         self.log("popup_threat", f"pop-up {what}", None, {"threat": what})
+        self.on_world_change()
         # every route still to be flown that the new threat touches is re-planned now
         for g in self.groups.values():
             if g.phase == "formation" and g.controller.phase == "route":
@@ -908,8 +911,13 @@ class MissionController:
                             "z_min_m": float(max(z.z_min_m, -1e5)), "z_max_m": float(min(z.z_max_m, 1e5))})
         world["threats"] = threats
         world["targets"] = [{"id": t.id, "pos_enu_m": t.pos.tolist(), "value": t.value} for t in self.targets.values()]
-        world["routes"] = {str(g.controller.leader): (g.transit_route.waypoints.tolist() if g.transit_route is not None
-                                                      else [g.ip.tolist()]) for g in self.groups.values()}
+        routes: dict[str, list] = {}
+        for g in self.groups.values():  # every UAV's current plan: its own route, else its group's
+            transit = g.controller.tracker.waypoints.tolist()
+            for u in g.members:
+                tr = self.tasks[u].tracker
+                routes[str(u)] = tr.waypoints.tolist() if tr is not None else transit
+        world["routes"] = routes
         world["bases"] = {str(u): t.base.tolist() for u, t in self.tasks.items()}
 
     # ------------------------------------------------------------------ summary

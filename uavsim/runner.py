@@ -141,16 +141,26 @@ def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
             telemetry.set_route(uav_id, waypoints)
 
     controllers, extra_summary = build_controllers(sc, fleet, rng, log, on_route)
+
+    def publish_world() -> None:
+        """(Re-)log the world: at the start and whenever a threat pops up."""
+        if telemetry is None:
+            return
+        world = world_description(sc, fleet)
+        for ctl in controllers:
+            if hasattr(ctl, "world_update"):
+                ctl.world_update(world)
+        telemetry.on_start(world)
+
+    for ctl in controllers:
+        if hasattr(ctl, "on_world_change"):
+            ctl.on_world_change = publish_world
     bar = _Progress(sc.duration_s, sc.name, progress)
     status = "completed"
     t_run0 = time.perf_counter()
     try:
         if telemetry is not None:
-            world = world_description(sc, fleet)
-            for ctl in controllers:
-                if hasattr(ctl, "world_update"):
-                    ctl.world_update(world)
-            telemetry.on_start(world)
+            publish_world()
         n_ticks = int(math.ceil(sc.duration_s / fleet.guidance_dt_s - 1e-9))
         dt_g = fleet.guidance_dt_s
         for k in range(n_ticks):

@@ -72,6 +72,8 @@ class AircraftSpec:
         Offset added to every waypoint of the route [m] (lets several aircraft share one).
     group : str | None
         Formation group name, if any.
+    fuel_fraction : float
+        Initial fuel as a fraction of full tanks, (0, 1].
     """
 
     id: int
@@ -82,6 +84,7 @@ class AircraftSpec:
     route: str | None = None
     route_offset_enu_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     group: str | None = None
+    fuel_fraction: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -308,7 +311,7 @@ def parse_scenario(raw: dict[str, Any], path: Path) -> Scenario:
         if not isinstance(a, dict):
             raise c.fail(where, f"expected a table, got {type(a).__name__}")
         c.unknown_keys(a, {"id", "type", "position_enu_m", "heading_deg", "speed_mps", "route",
-                           "route_offset_enu_m", "group", "count", "spacing_enu_m"}, where)
+                           "route_offset_enu_m", "group", "count", "spacing_enu_m", "fuel_fraction"}, where)
         typ = c.get(a, "type", where, str)
         if typ not in known:
             raise c.fail(f"{where}.type", f"unknown aircraft type {typ!r} (known: {', '.join(known) or 'none'})")
@@ -322,6 +325,9 @@ def parse_scenario(raw: dict[str, Any], path: Path) -> Scenario:
             raise c.fail(f"{where}.route", f"no route named {route!r} (routes: {', '.join(routes) or 'none'})")
         offset = c.vec3(a, "route_offset_enu_m", where, [0.0, 0.0, 0.0])
         group = c.get(a, "group", where, str, None)
+        fuel = c.get(a, "fuel_fraction", where, float, 1.0)
+        if not 0.0 < fuel <= 1.0:
+            raise c.fail(f"{where}.fuel_fraction", f"must be within (0, 1], got {fuel}")
         count = c.get(a, "count", where, int, 1)
         if count < 1:
             raise c.fail(f"{where}.count", f"must be >= 1, got {count}")
@@ -336,7 +342,7 @@ def parse_scenario(raw: dict[str, Any], path: Path) -> Scenario:
                 raise c.fail(f"{where}.id", f"duplicate aircraft id {uid}")
             seen.add(uid)
             specs.append(AircraftSpec(uid, typ, pos + k * spacing, heading, speed, route,
-                                      offset + k * spacing, group))
+                                      offset + k * spacing, group, fuel))
     return Scenario(path, name, description, seed, duration_s, dt_s, guidance_hz, log_hz, origin,
                     tuple(specs), routes, raw)
 
