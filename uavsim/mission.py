@@ -784,16 +784,24 @@ class MissionController:
             if tgt.destroyed_t is None:
                 self._reallocate(f"UAV {uid} lost before striking {task.target}")
         elif task.role == "jammer" and task.radar:
-            reserves = [(u, self.fleet.members[u].state.pos_enu_m, self.fleet.members[u].state.course_rad)
-                        for u, t in self.tasks.items()
-                        if t.cls == "A" and t.role == "reserve" and self.fleet.members[u].alive and t.phase == "hold"]
-            if reserves:
-                u, p, _ = min(reserves, key=lambda r: float(np.hypot(*(r[1][:2] - task.station[:2]))))
-                rt = self.tasks[u]
-                rt.role, rt.radar, rt.station = "jammer", task.radar, task.station
-                self.log("reallocation", f"UAV {u} takes over jamming {task.radar} from lost UAV {uid}", u)
-                m = self.fleet.members[u]
-                self._send(rt, m, m.state, rt.station, f"to jamming station of {rt.radar}", "ingress")
+            self._replace_jammer(uid)
+
+    def _replace_jammer(self, uid: int) -> None:
+        """The nearest reserve class-A UAV takes over the station of jammer ``uid``."""
+        task = self.tasks[uid]
+        reserves = [(u, self.fleet.members[u].state.pos_enu_m) for u, t in self.tasks.items()
+                    if t.cls == "A" and t.role == "reserve" and t.phase == "hold" and u != uid
+                    and self.fleet.members[u].alive]
+        if not reserves:
+            self.log("reallocation", f"no reserve jammer to replace UAV {uid} on {task.radar}")
+            return
+        u, _ = min(reserves, key=lambda r: float(np.hypot(*(r[1][:2] - task.station[:2]))))
+        rt = self.tasks[u]
+        rt.role, rt.radar = "jammer", task.radar
+        rt.station = np.array([task.station[0], task.station[1], self.layer_alt[u]])
+        self.log("reallocation", f"UAV {u} takes over jamming {task.radar} from UAV {uid}", u)
+        m = self.fleet.members[u]
+        self._send(rt, m, m.state, rt.station, f"to jamming station of {rt.radar}", "ingress")
 
     def _strikers_free(self) -> list[tuple[int, np.ndarray, float]]:
         """Live strikers that have not released: candidates for a re-allocation."""
@@ -850,17 +858,19 @@ class MissionController:
             need = float(np.hypot(*(st.pos_enu_m[:2] - task.base[:2]))) / self.spec.transit_speed_mps * rate
             if st.fuel_kg < self.spec.fuel_reserve_factor * need:
                 self.log("low_fuel", f"UAV {u}: {st.fuel_kg:.2f} kg left, {need:.2f} kg needed to get home", u)
-                if task.role == "striker" and task.target and not task.released:
-                    if u in self.targets[task.target].assigned:
-                        self.targets[task.target].assigned.remove(u)
-                task.role = "reserve"
-                self._go_home(task, m, st, "low fuel")
+                self._abort(u, "low fuel")
 
     def return_to_launch(self, uid: int, why: str) -> bool:
         """Abort ``uid``'s task and fly it home (GCS RTL); True when handled."""
-        task, m = self.tasks.get(uid), self.fleet.members.get(uid)
-        if task is None or m is None or not m.alive:
+        m = self.fleet.members.get(uid)
+        if uid not in self.tasks or m is None or not m.alive:
             return False
+        self._abort(uid, why)
+        return True
+
+    def _abort(self, uid: int, why: str) -> None:
+        """``uid`` leaves its task and flies home; a strike it owed is re-allocated."""
+        task, m = self.tasks[uid], self.fleet.members[uid]
         if task.phase == "formation":
             self.groups[task.group].controller.release(uid)
         if task.role == "striker" and task.target and not task.released:
@@ -870,8 +880,10 @@ class MissionController:
             task.target, task.role = None, "reserve"
             if tgt.destroyed_t is None:
                 self._reallocate(f"UAV {uid} aborted ({why})")
+        elif task.role == "jammer" and task.radar:
+            self._replace_jammer(uid)
+            task.role, task.radar = "reserve", None
         self._go_home(task, m, m.state, why)
-        return True
 
     def end_of_phase_checks(self) -> None:
         """Send the jammers home once no strike is pending and every live striker is clear
