@@ -16,9 +16,9 @@ __all__ = ["UserError", "build_parser", "main"]
 
 #: Modules that contribute sub-commands (each has ``register(subparsers)``).
 COMMAND_MODULES: list[str] = [
-    "uavsim.cmd_tune",
     "uavsim.cmd_run",
     "uavsim.cmd_batch",
+    "uavsim.cmd_tune",
     "uavsim.cmd_telemetry",
 ]
 

@@ -160,7 +160,12 @@ class GroupSpec:
     avoid_m : float or None
         Members closer than this deconflict vertically (see
         ``FormationController._deconflict``) [m]; None: 1.6 x the separation threshold
-        (0.8 x the nominal spacing by default); 0 disables.
+        (0.8 x the nominal spacing by default); 0 disables (the layered join too).
+    layered_join : bool
+        Join the group for the first time (assembly, or joining on the route) in altitude
+        layers (``FormationController._layered_join``): separation while joining comes
+        from the height order, not from a look-ahead. False: the pairwise look-ahead
+        deconfliction throughout.
     """
 
     name: str
@@ -177,6 +182,7 @@ class GroupSpec:
     avoid_m: float | None = None
     wingman_accel_ref_mps2: float | None = 2.0
     losses: tuple[tuple[float, int], ...] = ()
+    layered_join: bool = True
 
     def __post_init__(self) -> None:
         for t_l, uid in self.losses:
@@ -376,6 +382,15 @@ class FormationController:
         thr = group.separation_m if group.separation_m is not None else 0.5 * group.shape.nominal_spacing_m
         self.monitor = monitor or SeparationMonitor(thr)
         self.avoid_m = group.avoid_m if group.avoid_m is not None else 1.6 * thr
+        # Layered join: layers twice the threshold apart leave each aircraft half the
+        # threshold of height error; a slot is "captured" within half of what the slot
+        # spacing leaves over the threshold, so two captured aircraft are always at least
+        # the threshold apart horizontally whatever their heights.
+        self.layer_m = 2.0 * thr
+        self._thr = thr
+        self._side: dict[int, float] = {}
+        self._captured: dict[int, bool] = {}
+        self.capture_m = 0.0
         self._own_monitor = monitor is None
         self.phase = "assembling" if group.assembly is not None else "route"
         self.guidance = {m: WingmanGuidance(self.params) for m in group.members}
@@ -434,6 +449,20 @@ class FormationController:
         # Far-mode transit heights: distinct per wingman (alternating above / below the
         # slot, ordered by slot distance from the leader) so converging oriented routes
         # cross at different heights.
+        # Layered join: each member's side of the leader (above / below) is fixed when it
+        # is first slotted, from its height then; a member on a new slot is not captured.
+        h_lead = float(lead.pos_enu_m[2])
+        for m in new:
+            if m != self.leader and m not in self._side:
+                self._side[m] = 1.0 if float(states[m].pos_enu_m[2]) >= h_lead else -1.0
+            if m != self.leader and self.slots.get(m) != new[m]:
+                self._captured[m] = False
+        off = np.array([s.as_array() for s in new.values()])
+        if len(off) > 1:
+            dxy = off[:, None, :2] - off[None, :, :2]
+            dd = np.sqrt(np.einsum("ijk,ijk->ij", dxy, dxy))
+            d_min = float(dd[np.triu_indices(len(off), 1)].min())
+            self.capture_m = max(0.0, 0.5 * (d_min - self._thr))
         order = sorted((m for m in new if m != self.leader), key=lambda m: (float(np.linalg.norm(new[m].as_array())), m))
         step = self.params.transit_height_step_m
         self._transit_dh = {self.leader: 0.0}
@@ -547,7 +576,10 @@ class FormationController:
                                         transit_dh_m=self._transit_dh[m], lead_angle_rad=lead_angle)
             routes[m] = r
             self.log.switches[m] = self.guidance[m].relay.switches
-        self._deconflict(ids, pos, states, routes, dict(zip(wing, errs)), phi_l)
+        if self._layering():
+            self._layered_join(wing, states, routes, slot_world)
+        else:
+            self._deconflict(ids, pos, states, routes, dict(zip(wing, errs)), phi_l)
         for m in wing:
             r = routes[m]
             self.last_routes[m] = r
@@ -556,6 +588,81 @@ class FormationController:
         if self._own_monitor:
             self.monitor.update(t_s, ids, pos)
         return out
+
+    def _layering(self) -> bool:
+        """True while the group joins for the first time with the layered scheme."""
+        return self.group.layered_join and self.avoid_m > 0.0 and self.log.assembly_time_s is None
+
+    def _layered_join(self, wing: list[int], states: Mapping[int, UAVState], routes: dict[int, Any],
+                      slot_world: np.ndarray) -> None:
+        """Height commands of the first join: every aircraft not yet on its slot in its own layer.
+
+        Invariant: an aircraft that has not *captured* its slot (horizontal slot error
+        below ``capture_m``) never shares a height band (``layer_m``, twice the separation
+        threshold) with any other aircraft of its side of the leader, and never crosses one
+        in height. Captured aircraft are at least the threshold apart horizontally (see
+        ``capture_m``), so they may pass each other in height freely.
+
+        On each side (above / below the leader, fixed per member at its first slotting),
+        aircraft are taken outward from the formation's height band in order of current
+        height. An uncaptured one is commanded one layer beyond the farthest of the
+        current and commanded heights of everyone inward of it (a *floor*); a captured one
+        goes to its slot height unless an uncaptured one lies inward of it, then one layer
+        beyond that one. A second pass from outside inward caps outward motion a layer
+        short of the current height of the relevant aircraft outward of it, so two
+        aircraft that start closer than a layer in height open the gap with the outer one
+        moving away while the inner one waits, rather than climbing together. As aircraft capture their
+        slots the stack compacts onto the formation's height: after the last capture only
+        about two layers remain to descend.
+
+        The horizontal guidance (eqs. 7-10) is untouched: only the route's height changes.
+        """
+        cap_out = self.capture_m
+        cap_in = 0.8 * cap_out
+        lead_h = float(states[self.leader].pos_enu_m[2])
+        layer = self.layer_m
+        y = {m: float(states[m].pos_enu_m[2]) for m in wing}
+        slot_h = {m: float(slot_world[i][2]) for i, m in enumerate(wing)}
+        for i, m in enumerate(wing):
+            e = math.hypot(float(states[m].pos_enu_m[0] - slot_world[i][0]),
+                           float(states[m].pos_enu_m[1] - slot_world[i][1]))
+            c = self._captured.get(m, False)
+            self._captured[m] = (e < cap_in) if not c else (e <= cap_out)
+        dh = [s.d_h_m for s in self.slots.values()]
+        for side in (1.0, -1.0):
+            mem = sorted((m for m in wing if self._side.get(m, 1.0) == side), key=lambda m: (side * y[m], m))
+            if not mem:
+                continue
+            # Outward distance from the band edge (the band holds the leader and the slots).
+            base = lead_h + (max(dh) if side > 0 else min(dh))
+            u = {m: side * (y[m] - base) for m in mem}
+            s_u = {m: side * (slot_h[m] - base) for m in mem}
+            t: dict[int, float] = {}
+            f_all, f_unc = 0.0, -math.inf
+            for m in mem:
+                if not self._captured[m]:
+                    t[m] = f_all + layer
+                    f_unc = max(f_unc, t[m], u[m])
+                else:
+                    t[m] = s_u[m] if f_unc == -math.inf else max(s_u[m], f_unc + layer)
+                f_all = max(f_all, t[m], u[m])
+            c_all, c_unc = math.inf, math.inf
+            for m in reversed(mem):
+                # Moving outward stops a layer short of whoever is outward of it now; it
+                # never pushes an aircraft inward (that would undo the floors).
+                cap = c_all if not self._captured[m] else c_unc
+                t[m] = min(t[m], max(u[m], cap))
+                if not self._captured[m]:
+                    c_unc = min(c_unc, u[m] - layer)
+                c_all = min(c_all, u[m] - layer)
+            for m in mem:
+                h = base + side * t[m]
+                r = routes[m]
+                if abs(h - slot_h[m]) > 1.0:
+                    self.log.avoidances += 1
+                r.h_cmd_m = h
+                r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h])
+                r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h])
 
     def _deconflict(self, ids: list[int], pos: np.ndarray, states: Mapping[int, UAVState],
                     routes: dict[int, Any], errs: dict[int, float], heading_rad: float) -> None:

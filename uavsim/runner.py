@@ -70,8 +70,14 @@ def _make_telemetry(sc: Scenario, out_dir: Path | None, gcs_url: str | None, **k
         return None
     from uavsim.telemetry import Telemetry
 
+    from uavsim.errors import UserError
+    from uavsim.mavlink_wire import MavlinkConfigError
+
     uavs = [(a.id, a.type) for a in sc.aircraft]
-    return Telemetry(out_dir, sc.origin, uavs, gcs_url=gcs_url, **kw)
+    try:
+        return Telemetry(out_dir, sc.origin, uavs, gcs_url=gcs_url, **kw)
+    except MavlinkConfigError as exc:  # a bad --gcs URL or signing key file is the user's input
+        raise UserError(str(exc)) from None
 
 
 def world_description(sc: Scenario, fleet: Fleet) -> dict[str, Any]:
@@ -127,8 +133,13 @@ def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
         out.mkdir(parents=True, exist_ok=True)
 
     wall0 = time.perf_counter()
-    fleet = Fleet(sc)
-    telemetry = _make_telemetry(sc, out, gcs_url, **(telemetry_options or {}))
+    telemetry = _make_telemetry(sc, out, gcs_url, **(telemetry_options or {}))  # bad URL: fail first
+    try:
+        fleet = Fleet(sc)
+    except BaseException:
+        if telemetry is not None:
+            telemetry.close()
+        raise
     events: dict[str, int] = {}
 
     def log(t_s: float, kind: str, text: str, uav_id: int | None = None, data: dict | None = None) -> None:
