@@ -161,3 +161,20 @@ def test_jamming_reduces_losses(tmp_path):
             sc = parse_scenario(raw, tmp_path / "jam.toml")
             lost[jam] += len(run_scenario(sc, seed=seed)["losses"])
     assert lost[True] < lost[False], lost
+
+
+def test_low_fuel_striker_is_kept_out_of_the_strike_and_sent_home(tmp_path):
+    """A striker with almost no fuel: its range makes every target infeasible for it in the
+    allocation (the range constraint), and the low-fuel check sends it home."""
+    raw = _raw()
+    strike = raw["aircraft"][1]
+    low = dict(strike, count=1, fuel_fraction=0.006, position_enu_m=[-5180.0, -160.0, 2000.0])
+    raw["aircraft"] = [raw["aircraft"][0], dict(strike, count=1), low]
+    s, out = _run(raw, tmp_path, "fuel")
+    uid = 6  # the low-fuel striker (ids in file order)
+    assert uid not in {u for u, _ in s["allocation"]["pairs"]} and 5 in {u for u, _ in s["allocation"]["pairs"]}
+    events = read_events(out / "run.mcap")
+    low_fuel = [e for e in events if e["kind"] == "low_fuel" and e["uav_id"] == uid]
+    assert low_fuel and 60.0 <= low_fuel[0]["t_s"] < 150.0  # checked from 60 s on
+    assert any(e["kind"] == "egress" and e["uav_id"] == uid and "low fuel" in e["text"] for e in events)
+    assert {u["id"]: u["status"] for u in s["uavs"]}[uid] in ("returned", "ok")

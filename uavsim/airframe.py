@@ -300,6 +300,7 @@ class Airframe:
         self._trimmed = False
         self._last_trim: tuple[np.ndarray, float, float] | None = None
         self._last_state: UAVState | None = None
+        self._full_fuel_lbs: dict[int, float] = {}
         self._roll_excess_s = 0.0
         self._enu = _EnuConverter(origin)
 
@@ -378,6 +379,19 @@ class Airframe:
         if node is None:
             raise AirframeError(f"{self.type_name}: JSBSim property {name!r} does not exist")
         self._fdm.set_property_value(name, float(value))
+
+    def set_fuel_fraction(self, fraction: float) -> None:
+        """Fill every fuel tank to ``fraction`` of what it holds at load (full) [0, 1].
+
+        Call before :meth:`trim`, so the trim sees the lighter aircraft.
+        """
+        if not 0.0 <= fraction <= 1.0:
+            raise ValueError(f"fuel fraction must be within [0, 1], got {fraction}")
+        i = 0
+        while (node := self._pm.get_node(f"propulsion/tank[{i}]/contents-lbs", False)) is not None:
+            full = self._full_fuel_lbs.setdefault(i, node.get_double_value())
+            node.set_double_value(fraction * full)
+            i += 1
 
     def apply_inner_gains(self, inner: dict[str, float]) -> None:
         """Write inner-loop gains to ``ap/gains/<name>``.

@@ -17,9 +17,9 @@ from typing import Protocol
 
 import numpy as np
 
-from uavsim.airframe import Airframe
+from uavsim.airframe import Airframe, TrimError
 from uavsim.guidance import Autopilot, RouteTracker
-from uavsim.scenario import AircraftSpec, Scenario
+from uavsim.scenario import AircraftSpec, Scenario, ScenarioError
 from uavsim.state import Commands, UAVState
 
 #: Radius of the orbit an aircraft flies at the end of an open route it must hold at [m].
@@ -109,7 +109,12 @@ class Fleet:
 
     def _make_member(self, spec: AircraftSpec) -> Member:
         af = Airframe(spec.type, self.scenario.origin, dt_s=self.dt_s)
-        af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
+        if spec.fuel_fraction < 1.0:
+            af.set_fuel_fraction(spec.fuel_fraction)
+        try:
+            af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
+        except TrimError as exc:  # an initial state the airframe cannot fly is a scenario mistake
+            raise ScenarioError(f"{self.scenario.path.name}: aircraft id {spec.id}: {exc}") from None
         ap = Autopilot.for_airframe(af)
         route = self.scenario.route_for(spec)
         tracker = None
