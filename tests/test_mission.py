@@ -6,7 +6,6 @@ the mission controller's own bookkeeping.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

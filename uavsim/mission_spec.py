@@ -70,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from decision.threats import NoFlyZone, Radar, ThreatField, WeaponSite, WeatherZone
-from uavsim.scenario import Checker, Scenario, ScenarioError
+from uavsim.scenario import Checker, Scenario
 
 _MISSION_KEYS = {"rcs_m2", "v_min_mps", "v_max_mps", "transit_speed_mps", "release_range_m",
                  "home_radius_m", "strike_deadline_s", "eta_rule", "boldness", "jammer_boldness",
