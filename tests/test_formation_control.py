@@ -301,3 +301,139 @@ def test_turn_rate_preview_matches_fillet_geometry():
     assert turn_rate_preview(tr, st, t_to + t_arc - 1.0) == pytest.approx(omega)
     assert turn_rate_preview(tr, st, t_to + t_arc + 1.0) == 0.0
     assert turn_rate_preview(object(), st, 1.0) is None      # not a route tracker: caller falls back
+
+
+def _layer_controller(starts, kinds, **kw):
+    acs, aps = kin_fleet(starts)
+    group = GroupSpec("g", 1, kinds, ShapeSpec("line_abreast", 60.0, 60.0), PARAMS, **kw)
+    return FormationController(group, aps, KinRouteTracker(aps[1], ROUTE, 40.0), hand_over=kin_hand_over(aps)), acs
+
+
+def test_layered_join_height_commands_hand_computed():
+    """Leader at 1000 m; two wingmen above it, two below, none near its slot (threshold 30 m,
+    layers 60 m). Sides by height rank: 4, 5 above; 2, 3 below. Hand-computed first tick:
+    the inner ones go one layer off the formation's height (1060, 940); the outer ones to
+    a layer beyond the inner ones' *current* heights (1100 + 60, 900 - 60) -- not to the
+    compact stack's 1120 / 880 yet, which would close on the inner ones still there."""
+    kinds = {i: "ew_uav" for i in range(1, 6)}
+    starts = {1: (0, 0, 1000, 0.0), 2: (-900, 300, 900, 0.0), 3: (-1000, -300, 800, 0.0),
+              4: (-800, 200, 1100, 0.0), 5: (-1100, -200, 1200, 0.0)}
+    ctl, acs = _layer_controller(starts, kinds)
+    ctl.commands(0.0, {u: a.state(0.0) for u, a in acs.items()}, 0.1)
+    assert ctl.layer_m == 60.0 and ctl.capture_m == pytest.approx(15.0)     # (60 - 30) / 2
+    h = {m: ctl.last_routes[m].h_cmd_m for m in (2, 3, 4, 5)}
+    assert h == pytest.approx({4: 1060.0, 5: 1160.0, 2: 940.0, 3: 840.0})
+    # Far apart horizontally (beyond LAYER_RADIUS_M) the outer ones are not held off.
+    from uavsim.formation_control import LAYER_RADIUS_M
+    far = dict(starts)
+    far[5] = (-800 - 2 * LAYER_RADIUS_M, -200, 1200, 0.0)
+    far[3] = (-900 - 2 * LAYER_RADIUS_M, -300, 800, 0.0)
+    ctl, acs = _layer_controller(far, kinds)
+    ctl.commands(0.0, {u: a.state(0.0) for u, a in acs.items()}, 0.1)
+    h = {m: ctl.last_routes[m].h_cmd_m for m in (2, 3, 4, 5)}
+    assert h == pytest.approx({4: 1060.0, 5: 1120.0, 2: 940.0, 3: 880.0})
+
+
+def test_layered_join_captured_goes_to_slot_unless_uncaptured_inward():
+    """A wingman on its slot (captured) descends to the slot height; with an uncaptured
+    wingman inward of it (between it and the formation's height) it waits a layer beyond."""
+    kinds = {i: "ew_uav" for i in range(1, 4)}
+    ctl, acs = _layer_controller({1: (0, 0, 1000, 0.0), 2: (-800, 300, 1040, 0.0), 3: (0, -60, 1200, 0.0)},
+                                 kinds)
+    st = {u: a.state(0.0) for u, a in acs.items()}
+    ctl.commands(0.0, st, 0.1)
+    slot3 = slot_position(st[1].pos_enu_m, 0.0, ctl.slots[3])
+    assert np.linalg.norm(slot3[:2] - st[3].pos_enu_m[:2]) < ctl.capture_m     # 3 starts on its slot
+    assert ctl._side == {2: -1.0, 3: 1.0}
+    assert ctl.last_routes[3].h_cmd_m == pytest.approx(1000.0)                   # captured: to the slot
+    # Now 2 on the upper side too, inward of 3 and not captured: 3 waits a layer above 2's layer.
+    ctl, acs = _layer_controller({1: (0, 0, 1000, 0.0), 2: (-800, 300, 1040, 0.0), 3: (0, -60, 1200, 0.0)},
+                                 kinds)
+    ctl._side = {2: 1.0, 3: 1.0}
+    ctl._relayout({u: a.state(0.0) for u, a in acs.items()})
+    ctl._side = {2: 1.0, 3: 1.0}
+    ctl.commands(0.0, {u: a.state(0.0) for u, a in acs.items()}, 0.1)
+    assert ctl.last_routes[2].h_cmd_m == pytest.approx(1060.0)
+    assert ctl.last_routes[3].h_cmd_m == pytest.approx(1120.0)
+
+
+def test_layered_join_kinematic_scattered_keeps_separation():
+    """12 kinematic aircraft scattered within 2 km: the layered join keeps every pair apart
+    (brute-force distance each tick) and the group assembles. The same start with the
+    look-ahead deconfliction alone (``layered_join=False``) comes within 24 m: the test can tell."""
+    rng = np.random.default_rng(2)
+    kinds = {i: ("ew_uav" if i <= 9 else "strike_uav") for i in range(1, 13)}
+    starts = {}
+    pts = []
+    for u in kinds:
+        while True:
+            p = np.array([*rng.uniform(-2000, 2000, 2), rng.uniform(700, 900)])
+            if all(np.linalg.norm(p - q) > 300 for q in pts):
+                break
+        pts.append(p)
+        starts[u] = (*p, rng.uniform(-math.pi, math.pi))
+    asm = AssemblySpec(np.array([0.0, 0.0, 800.0]), radius_m=1500.0, speed_mps=40.0)
+    for layered in (True, False):
+        acs, aps = kin_fleet(starts)
+        group = GroupSpec("g", 1, kinds, ShapeSpec("box", 60.0, 60.0), PARAMS, asm, layered_join=layered)
+        ctl = FormationController(group, aps, KinRouteTracker(aps[1], ROUTE, 40.0), hand_over=kin_hand_over(aps),
+                                  next_waypoint=lambda tr: tr.waypoints[tr.index])
+        gaps = []
+
+        def tick(t):
+            p = np.array([a.p for a in acs.values()])
+            d = np.linalg.norm(p[:, None] - p[None], axis=2)
+            gaps.append(float(d[np.triu_indices(len(p), 1)].min()))
+
+        run_kin(ctl, acs, 400.0, on_tick=tick)
+        assert ctl.log.assembly_time_s is not None and ctl.log.assembly_time_s < 400.0
+        if layered:
+            assert min(gaps) >= 30.0
+        else:
+            assert min(gaps) < 30.0
+
+
+def test_orbit_slot_speeds_and_min_radius_analytic():
+    from uavsim.formation_control import min_feasible_orbit_radius, orbit_slot_speed_range
+
+    # CCW circle of R = 1000 m at 40 m/s: the right slot (outside) moves at 40 * 1060 / 1000,
+    # the left one at 40 * 940 / 1000; a slot 60 m behind at omega * hypot(R, 60).
+    off = np.array([[0, 0, 0], [60, 0, 0], [-60, 0, 0], [0, 60, 0.0]])
+    lo, hi = orbit_slot_speed_range(off, 40.0, 1000.0, 1)
+    assert (lo, hi) == pytest.approx((37.6, 42.4))
+    assert orbit_slot_speed_range(off, 40.0, 1000.0, -1) == pytest.approx((37.6, 42.4))
+    # A line +-480 m wide within 28-50 m/s shrunk by 5 %: outer 40 (1 + 480 / R) <= 47.5 needs
+    # R >= 480 / (47.5 / 40 - 1) = 2560 m; inner 40 (1 - 480 / R) >= 29.4 needs only 1811 m.
+    line = np.array([[0, 0, 0], [480, 0, 0], [-480, 0, 0.0]])
+    assert min_feasible_orbit_radius(line, 40.0, 1, 28.0, 50.0) == pytest.approx(2560.0, rel=1e-6)
+    assert min_feasible_orbit_radius(line, 49.0, 1, 28.0, 50.0) is None     # no room above 49 m/s
+
+
+def test_infeasible_assembly_orbit_is_noted_in_summary():
+    """A 16-ship wedge (960 m wide) cannot fly formed on a 1500 m orbit within 28-50 m/s."""
+    kinds = {i: "ew_uav" for i in range(1, 17)}
+    starts = {u: (-100.0 * u, 0.0, 800.0, 0.0) for u in kinds}
+    acs, aps = kin_fleet(starts)
+    asm = AssemblySpec(np.array([0.0, 0.0, 800.0]), radius_m=1500.0, speed_mps=40.0)
+    wide = FormationController(GroupSpec("g", 1, kinds, ShapeSpec("wedge", 60.0, 60.0), FormationParams(), asm),
+                               aps, KinRouteTracker(aps[1], ROUTE, 40.0))
+    (note,) = formation_summary(wide.log)["notes"]
+    assert "infeasible" in note and "radius_m >= 2800 m" in note
+    box = FormationController(GroupSpec("g", 1, kinds, ShapeSpec("box", 60.0, 60.0), FormationParams(), asm),
+                              aps, KinRouteTracker(aps[1], ROUTE, 40.0))
+    assert formation_summary(box.log)["notes"] == []
+
+
+def test_parse_layered_join_keys(tmp_path):
+    from uavsim.formation_scenario import parse_formations
+    from uavsim.scenario import ScenarioError
+
+    (g,) = parse_formations(_scenario(tmp_path, '[formation]\ngroup = "blue"\n'))
+    assert g.layered_join is True and g.wingman_join_climb_mps == 5.0
+    (g,) = parse_formations(_scenario(tmp_path, '[formation]\ngroup = "blue"\nlayered_join = false\n'
+                                                'wingman_join_climb_mps = 4\n'))
+    assert g.layered_join is False and g.wingman_join_climb_mps == 4.0
+    with pytest.raises(ScenarioError, match="formation.layered_join: expected a bool"):
+        parse_formations(_scenario(tmp_path, '[formation]\ngroup = "blue"\nlayered_join = "yes"\n'))
+    with pytest.raises(ScenarioError, match="wingman_join_climb_mps: must be > 0"):
+        parse_formations(_scenario(tmp_path, '[formation]\ngroup = "blue"\nwingman_join_climb_mps = 0\n'))

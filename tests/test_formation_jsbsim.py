@@ -48,7 +48,7 @@ def test_formed_straight_and_30deg_bank_turns():
     assert s["min_separation_m"] >= 0.5 * SHAPE.nominal_spacing_m
 
 
-def _assembly_case(n: int, seed: int, t_max: float = 600.0):
+def _assembly_case(n: int, seed: int, t_max: float = 600.0, watch: list | None = None):
     kinds = {i: ("ew_uav" if i <= max(1, (3 * n) // 4) else "strike_uav") for i in range(1, n + 1)}
     rng = np.random.default_rng(seed)
     starts = scattered_starts(kinds, rng, radius_m=2500.0, speed=42.0)
@@ -61,6 +61,8 @@ def _assembly_case(n: int, seed: int, t_max: float = 600.0):
     rig = make_rig(starts, route, 42.0, box, assembly=asm)
 
     def stop(r):
+        if watch is not None:
+            watch.append(_min_pairwise(r))
         if r.ctl.log.route_start_s is not None and r.t_s > r.ctl.log.route_start_s + 30.0:
             raise StopIteration
 
@@ -145,3 +147,39 @@ def test_relay_no_chattering_at_threshold():
     assert np.count_nonzero(np.diff((errs < near).astype(int)) != 0) >= 1
     assert np.all(np.abs(errs[100:] - near) < 0.5 * (far - near))
     assert rig.ctl.log.switches[2] <= 1
+
+
+def _min_pairwise(rig) -> float:
+    """Independent of the separation monitor: brute-force min 3-D distance of one tick."""
+    pts = np.array([af.state().pos_enu_m for af in rig.afs.values() if af.status == "ok"])
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    return float(d[np.triu_indices(len(pts), 1)].min())
+
+
+def _assembly_separation_case(seed: int) -> None:
+    """16 scattered (12 ew_uav + 4 strike_uav): separation >= threshold throughout, assembled <= 600 s."""
+    seen: list[float] = []
+    rig, box, s = _assembly_case(16, seed=seed, watch=seen)
+    thr = 0.5 * box.nominal_spacing_m
+    assert rig.ctl.monitor.threshold_m == thr
+    assert rig.crashed() == []
+    assert s["assembly_time_s"] is not None and s["assembly_time_s"] <= 600.0
+    assert s["separation_events"] == 0
+    assert s["min_separation_m"] >= thr
+    # A brute-force pass over every tick's states, independent of the monitor.
+    assert min(seen) >= thr
+    assert s["min_separation_m"] == pytest.approx(min(seen), abs=0.5)
+    assert rig.ctl.log.avoidances > 0      # the layered join really acted
+
+
+# Seeds 4, 5 and 7 broke separation with the look-ahead deconfliction alone; 2 with an
+# earlier layered variant (a tall packed stack climbing together).
+@pytest.mark.parametrize("seed", [2, 4, 5, 7])
+def test_assembly_16_scattered_separation(seed):
+    _assembly_separation_case(seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 3, 6, 8, 9, 10, 11, 12, 13, 14, 15])
+def test_assembly_16_scattered_separation_more_seeds(seed):
+    _assembly_separation_case(seed)

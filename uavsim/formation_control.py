@@ -12,7 +12,10 @@ Phases:
     The leader orbits the assembly point at the assembly speed; wingmen chase their slots.
     The group is *assembled* once every wingman has been within ``formed_tol_m`` of its
     slot for ``hold_s``; the leader then rolls out of the orbit onto the route as soon
-    as its heading points at the route's next waypoint.
+    as its heading points at the route's next waypoint. Until then (and on a first join
+    without assembly) wingmen join in altitude layers
+    (:meth:`FormationController._layered_join`): separation while converging comes from
+    the height order, the look-ahead deconfliction only backs it up with speed.
 ``route``
     The leader flies the route; wingmen hold their slots.
 
@@ -33,7 +36,7 @@ import numpy as np
 from uavsim.formation import (FormationError, FormationParams, Slot, WingmanGuidance, slot_positions,
                               slot_velocity)
 from uavsim.formation_monitor import SeparationMonitor
-from uavsim.formation_shapes import ShapeSpec, choose_leader, layout
+from uavsim.formation_shapes import ShapeSpec, choose_leader, layout, shape_offsets
 from uavsim.frames import G0_MPS2, wrap_pi
 from uavsim.state import Commands, UAVState
 
@@ -43,6 +46,9 @@ TURN_BANK_RAD = math.radians(5.0)
 TURN_SETTLE_S = 15.0
 #: Look-ahead of the pairwise conflict check (time to open a height gap at the climb limit) [s].
 CONFLICT_HORIZON_S = 30.0
+#: Layered join: height constraints bind aircraft at most this far apart horizontally
+#: (about twice the top speed for the time a layer gap takes to open at the join climb) [m].
+LAYER_RADIUS_M = 1500.0
 #: Speed below the other aircraft's at which a yielding wingman drops back [m/s].
 DROP_BACK_MPS = 6.0
 
@@ -183,6 +189,7 @@ class GroupSpec:
     wingman_accel_ref_mps2: float | None = 2.0
     losses: tuple[tuple[float, int], ...] = ()
     layered_join: bool = True
+    wingman_join_climb_mps: float | None = 5.0
 
     def __post_init__(self) -> None:
         for t_l, uid in self.losses:
@@ -197,9 +204,10 @@ class GroupSpec:
             v = getattr(self, name)
             if v is not None and not (0.0 < v < math.radians(80.0)):
                 raise FormationError(f"group {self.name!r}: {name} must be within (0, 80 deg), got {v!r}")
-        v = self.wingman_accel_ref_mps2
-        if v is not None and not (math.isfinite(v) and v > 0.0):
-            raise FormationError(f"group {self.name!r}: wingman_accel_ref_mps2 must be > 0, got {v!r}")
+        for name in ("wingman_accel_ref_mps2", "wingman_join_climb_mps"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v > 0.0):
+                raise FormationError(f"group {self.name!r}: {name} must be > 0, got {v!r}")
         if self.leader not in self.kinds:
             raise FormationError(f"group {self.name!r}: leader {self.leader} is not a member")
         if len(self.kinds) < 2:
@@ -239,6 +247,7 @@ class FormationLog:
     switches: dict[int, int] = field(default_factory=dict)       # relay switches per wingman
     leaders: list[tuple[float, int]] = field(default_factory=list)
     avoidances: int = 0                                          # wingman-ticks spent giving way
+    notes: list[str] = field(default_factory=list)               # configuration warnings
 
 
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -250,6 +259,55 @@ def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     if p is None:
         p = _PAIRS[n] = np.triu_indices(n, k=1)
     return p
+
+
+def orbit_slot_speed_range(offsets: np.ndarray, speed_mps: float, radius_m: float,
+                           direction: int) -> tuple[float, float]:
+    """Slowest and fastest slot ground speed of a formation flying a circle [m/s].
+
+    Parameters
+    ----------
+    offsets : ndarray (N, 3)
+        Slot offsets ``[D_w, D_f, D_h]`` [m] (leader's at the origin).
+    speed_mps : float
+        Leader speed on the circle [m/s].
+    radius_m : float
+        Leader's circle radius [m].
+    direction : int
+        +1 counter-clockwise, -1 clockwise.
+
+    Notes
+    -----
+    A rigid formation turning at ``omega = direction * v / R``: every slot moves at
+    ``|v + omega x r|`` (:func:`uavsim.formation.slot_velocity`).
+    """
+    omega = direction * speed_mps / radius_m
+    sp = [slot_velocity(speed_mps, 0.0, omega, Slot(float(o[0]), float(o[1]), float(o[2])))[1]
+          for o in np.asarray(offsets, dtype=float).reshape(-1, 3)]
+    return min(sp), max(sp)
+
+
+def min_feasible_orbit_radius(offsets: np.ndarray, speed_mps: float, direction: int, v_min_mps: float,
+                              v_max_mps: float, margin: float = 0.05) -> float | None:
+    """Smallest circle radius on which every slot's speed stays inside the envelope [m].
+
+    The envelope is shrunk by ``margin`` (fraction of each bound) so the wingmen keep
+    some authority; None when no radius up to 100 km is enough (the leader's speed itself
+    is outside the shrunk envelope).
+    """
+    lo_v, hi_v = v_min_mps * (1.0 + margin), v_max_mps * (1.0 - margin)
+
+    def ok(r: float) -> bool:
+        a, b = orbit_slot_speed_range(offsets, speed_mps, r, direction)
+        return a >= lo_v and b <= hi_v
+
+    lo, hi = 1.0, 1.0e5
+    if not ok(hi):
+        return None
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
 
 
 def leader_turn_rate(state: UAVState) -> float:
@@ -407,6 +465,42 @@ class FormationController:
         self._active: Reconfig | None = None
         self.last_routes: dict[int, Any] = {}
         self._apply_gains()
+        self._check_assembly_orbit()
+        # Faster height changes while joining in layers; the route gains come back after.
+        self._route_gains: dict[int, Any] = {}
+        if self._layering() and group.wingman_join_climb_mps is not None:
+            for m in self.alive:
+                gains = getattr(autopilots[m], "gains", None)
+                if m == self.leader or gains is None or not hasattr(gains, "climb_rate_max_mps"):
+                    continue
+                self._route_gains[m] = gains
+                new = dataclasses.replace(gains, climb_rate_max_mps=max(gains.climb_rate_max_mps,
+                                                                        group.wingman_join_climb_mps))
+                new.validate()
+                autopilots[m].gains = new
+
+    def _check_assembly_orbit(self) -> None:
+        """Note (in the log and the summary) an assembly orbit the shape cannot fly formed.
+
+        On a circle the outer slots move faster and the inner slower than the leader; if
+        they leave the wingmen's speed envelope the group never counts as assembled and
+        only leaves the orbit at ``timeout_s``. A note, not an error: the run still flies.
+        """
+        asm = self.group.assembly
+        if asm is None:
+            return
+        off = shape_offsets(self.shape, len(self.group.members))
+        p = self.params
+        lo, hi = orbit_slot_speed_range(off, asm.speed_mps, asm.radius_m, asm.direction)
+        if lo >= p.v_min_mps and hi <= p.v_max_mps:
+            return
+        need = min_feasible_orbit_radius(off, asm.speed_mps, asm.direction, p.v_min_mps, p.v_max_mps)
+        self.log.notes.append(
+            f"assembly orbit infeasible for a {len(off)}-ship {self.shape.shape}: on the "
+            f"{asm.radius_m:.0f} m orbit at {asm.speed_mps:.0f} m/s the slots need {lo:.1f}-{hi:.1f} m/s, "
+            f"outside the wingmen's {p.v_min_mps:.0f}-{p.v_max_mps:.0f} m/s; the group will not assemble "
+            "and leaves at timeout_s"
+            + (f" (radius_m >= {math.ceil(need / 100.0) * 100:.0f} m would do)" if need is not None else ""))
 
     def _apply_gains(self) -> None:
         """Give the leader's and wingmen's autopilots the group's bank settings.
@@ -450,11 +544,14 @@ class FormationController:
         # slot, ordered by slot distance from the leader) so converging oriented routes
         # cross at different heights.
         # Layered join: each member's side of the leader (above / below) is fixed when it
-        # is first slotted, from its height then; a member on a new slot is not captured.
-        h_lead = float(lead.pos_enu_m[2])
+        # is first slotted; a member on a new slot is not captured.
+        # Sides balanced by height rank (the upper half above the leader), so neither
+        # stack is taller than half the group's layers.
+        fresh = sorted((m for m in new if m != self.leader and m not in self._side),
+                       key=lambda m: (float(states[m].pos_enu_m[2]), m))
+        for k, m in enumerate(fresh):
+            self._side[m] = 1.0 if k >= len(fresh) // 2 else -1.0
         for m in new:
-            if m != self.leader and m not in self._side:
-                self._side[m] = 1.0 if float(states[m].pos_enu_m[2]) >= h_lead else -1.0
             if m != self.leader and self.slots.get(m) != new[m]:
                 self._captured[m] = False
         off = np.array([s.as_array() for s in new.values()])
@@ -498,6 +595,9 @@ class FormationController:
                                      "was given to pass the route to a new leader")
             self.tracker = self._hand_over(self.tracker, self.leader, states[self.leader].pos_enu_m.copy())
             self.guidance[self.leader].reset()
+            if self.leader in self._route_gains:
+                # A joining wingman takes the lead: back to its own climb limit first.
+                self.autopilots[self.leader].gains = self._route_gains.pop(self.leader)
             self._apply_gains()
             self._start_reconfig(t_s, "leader_lost", f"leader {old} lost, {self.leader} leads")
         else:
@@ -576,8 +676,15 @@ class FormationController:
                                         transit_dh_m=self._transit_dh[m], lead_angle_rad=lead_angle)
             routes[m] = r
             self.log.switches[m] = self.guidance[m].relay.switches
+        if self._route_gains and not self._layering():
+            for m, gains in self._route_gains.items():
+                self.autopilots[m].gains = gains
+            self._route_gains = {}
         if self._layering():
             self._layered_join(wing, states, routes, slot_world)
+            # Backstop while a layer gap is still opening: the horizontal part of the
+            # look-ahead deconfliction (no height changes, the layers own the heights).
+            self._deconflict(ids, pos, states, routes, dict(zip(wing, errs)), phi_l, vertical=False)
         else:
             self._deconflict(ids, pos, states, routes, dict(zip(wing, errs)), phi_l)
         for m in wing:
@@ -597,25 +704,30 @@ class FormationController:
                       slot_world: np.ndarray) -> None:
         """Height commands of the first join: every aircraft not yet on its slot in its own layer.
 
-        Invariant: an aircraft that has not *captured* its slot (horizontal slot error
-        below ``capture_m``) never shares a height band (``layer_m``, twice the separation
-        threshold) with any other aircraft of its side of the leader, and never crosses one
-        in height. Captured aircraft are at least the threshold apart horizontally (see
+        Aim: an aircraft that has not *captured* its slot (horizontal slot error below
+        ``capture_m``, with hysteresis) keeps a layer (``layer_m``, twice the separation
+        threshold) of height from every other aircraft of its side of the leader that is
+        horizontally near (:data:`LAYER_RADIUS_M`), and from the formation's height band.
+        Two captured aircraft are at least the threshold apart horizontally (see
         ``capture_m``), so they may pass each other in height freely.
 
-        On each side (above / below the leader, fixed per member at its first slotting),
-        aircraft are taken outward from the formation's height band in order of current
-        height. An uncaptured one is commanded one layer beyond the farthest of the
-        current and commanded heights of everyone inward of it (a *floor*); a captured one
-        goes to its slot height unless an uncaptured one lies inward of it, then one layer
-        beyond that one. A second pass from outside inward caps outward motion a layer
-        short of the current height of the relevant aircraft outward of it, so two
-        aircraft that start closer than a layer in height open the gap with the outer one
-        moving away while the inner one waits, rather than climbing together. As aircraft capture their
-        slots the stack compacts onto the formation's height: after the last capture only
-        about two layers remain to descend.
+        Sides: the upper half of the wingmen by height at their first slotting join above
+        the leader, the lower half below (so neither stack is taller than half the layers).
+        On each side, aircraft are taken outward from the band in order of current height:
 
-        The horizontal guidance (eqs. 7-10) is untouched: only the route's height changes.
+        * target: the compact stack -- an uncaptured aircraft one layer beyond the
+          commands of all inward of it; a captured one at its slot height, or, with an
+          uncaptured one inward of it, one layer beyond that one;
+        * floor (wins): a layer beyond the current height of every near inward aircraft
+          it must keep clear of (uncaptured: also a layer off the band);
+        * ceiling: outward motion stops a layer short of every near outward one, so two
+          aircraft closer than a layer open the gap by the outer one moving away while
+          the inner one waits, rather than both climbing together.
+
+        As slots are captured the stack compacts onto the formation's height; after the
+        last capture about two layers remain to descend. While a gap is still opening,
+        :meth:`_hold_back` keeps the aircraft behind from overtaking. The horizontal
+        guidance (eqs. 7-10) is untouched: only the route's height changes.
         """
         cap_out = self.capture_m
         cap_in = 0.8 * cap_out
@@ -637,24 +749,43 @@ class FormationController:
             base = lead_h + (max(dh) if side > 0 else min(dh))
             u = {m: side * (y[m] - base) for m in mem}
             s_u = {m: side * (slot_h[m] - base) for m in mem}
+            # Separation constraints only bind aircraft that are horizontally near
+            # (within LAYER_RADIUS_M: closing at twice the top speed for the time a layer
+            # gap takes to open); the order is re-taken from the current heights every
+            # tick, so two aircraft far apart may swap heights.
+            xy = np.array([states[m].pos_enu_m[:2] for m in mem])
+            dxy = xy[:, None, :] - xy[None, :, :]
+            near = np.einsum("ijk,ijk->ij", dxy, dxy) < LAYER_RADIUS_M ** 2
+            cap_ = [self._captured[m] for m in mem]
+            # t: the compact stack (a layer beyond the inward aircraft's commands; captured
+            # aircraft with no uncaptured one inward of them go to their slot height).
             t: dict[int, float] = {}
             f_all, f_unc = 0.0, -math.inf
             for m in mem:
                 if not self._captured[m]:
                     t[m] = f_all + layer
-                    f_unc = max(f_unc, t[m], u[m])
+                    f_unc = max(f_unc, t[m])
                 else:
                     t[m] = s_u[m] if f_unc == -math.inf else max(s_u[m], f_unc + layer)
-                f_all = max(f_all, t[m], u[m])
-            c_all, c_unc = math.inf, math.inf
-            for m in reversed(mem):
-                # Moving outward stops a layer short of whoever is outward of it now; it
-                # never pushes an aircraft inward (that would undo the floors).
-                cap = c_all if not self._captured[m] else c_unc
-                t[m] = min(t[m], max(u[m], cap))
-                if not self._captured[m]:
-                    c_unc = min(c_unc, u[m] - layer)
-                c_all = min(c_all, u[m] - layer)
+                f_all = max(f_all, t[m])
+            n_m = len(mem)
+            for a in range(n_m):
+                m = mem[a]
+                # Floor: a layer beyond every near inward aircraft (and, uncaptured, a
+                # layer off the formation's band). Ceiling: moving outward stops a layer
+                # short of every near outward aircraft; it never pushes inward (that would
+                # undo a floor), and the floor wins.
+                lo = s_u[m] if cap_[a] else layer
+                hi = math.inf
+                for b in range(n_m):
+                    if b == a or not near[a, b] or (cap_[a] and cap_[b]):
+                        continue
+                    k = mem[b]
+                    if b < a:
+                        lo = max(lo, u[k] + layer)
+                    else:
+                        hi = min(hi, u[k] - layer)
+                t[m] = max(lo, min(t[m], max(u[m], hi)))
             for m in mem:
                 h = base + side * t[m]
                 r = routes[m]
@@ -665,7 +796,8 @@ class FormationController:
                 r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h])
 
     def _deconflict(self, ids: list[int], pos: np.ndarray, states: Mapping[int, UAVState],
-                    routes: dict[int, Any], errs: dict[int, float], heading_rad: float) -> None:
+                    routes: dict[int, Any], errs: dict[int, float], heading_rad: float,
+                    vertical: bool = True) -> None:
         """Vertical right-of-way between members that will come closer than the avoidance radius.
 
         A pair with a member on the far route is in conflict when its closest point of
@@ -677,6 +809,9 @@ class FormationController:
         becomes the other's height command plus or minus the avoidance radius, on the
         side it already is, and until half that height gap is reached it may not overtake the other. Formed aircraft sit at the nominal
         spacing, outside the radius, so this only acts while joining or reconfiguring.
+
+        With ``vertical=False`` (the layered join) heights are left alone; see
+        :meth:`_hold_back`.
         """
         r_av = self.avoid_m
         n = len(ids)
@@ -697,6 +832,10 @@ class FormationController:
         d = np.where(far[iu] | far[ju], d, d_now)
         close = np.flatnonzero(d < r_av)
         if close.size == 0:
+            return
+
+        if not vertical:
+            self._hold_back(ids, states, routes, close, iu, ju)
             return
 
         def rank(m: int) -> tuple:
@@ -733,6 +872,33 @@ class FormationController:
                 if float(rel @ v_o) > -0.5 * r_av * float(np.hypot(*v_o)):
                     r.v_cmd_mps = min(r.v_cmd_mps, max(self.params.v_min_mps,
                                                        float(np.hypot(*v_o)) - DROP_BACK_MPS))
+            self.log.avoidances += 1
+
+    def _hold_back(self, ids: list[int], states: Mapping[int, UAVState], routes: dict[int, Any],
+                   close: np.ndarray, iu: np.ndarray, ju: np.ndarray) -> None:
+        """Speed backstop of the layered join for pairs whose layer gap is still opening.
+
+        Of every predicted conflict between two aircraft less than 1.5 separation
+        thresholds apart in height, the wingman behind the other (along the other's
+        velocity) flies at most :data:`DROP_BACK_MPS` slower than it, so it does not
+        overtake it before the height gap is open. The leader never slows.
+        """
+        for q in close:
+            a, b = ids[iu[q]], ids[ju[q]]
+            pa, pb = states[a].pos_enu_m, states[b].pos_enu_m
+            if abs(float(pa[2] - pb[2])) >= 1.5 * self._thr:
+                continue
+            rel = pb[:2] - pa[:2]
+            vb = states[b].vel_enu_mps[:2]
+            # behind: the one the other is ahead of, judged along the other's velocity.
+            y, o = (a, b) if float(rel @ vb) > 0.0 else (b, a)
+            if y == self.leader:
+                y, o = o, y
+            if y == self.leader or y not in routes:
+                continue
+            v_o = float(np.hypot(*states[o].vel_enu_mps[:2]))
+            r = routes[y]
+            r.v_cmd_mps = min(r.v_cmd_mps, max(self.params.v_min_mps, v_o - DROP_BACK_MPS))
             self.log.avoidances += 1
 
     def _leader_command(self, t_s: float, lead: UAVState, dt_s: float) -> Commands:
@@ -834,6 +1000,7 @@ def formation_summary(log: FormationLog, monitor: SeparationMonitor | None = Non
         "avoidance_ticks": log.avoidances,
         "samples_straight": int(sum(c.size for c in straight)),
         "samples_turns": int(sum(c.size for c in turns)),
+        "notes": list(log.notes),
     }
     if monitor is not None:
         sm = monitor.summary()

@@ -46,7 +46,8 @@ Schema (one table per group; ``[formation]`` is accepted for a single group)::
     uav = 7
 
     Group-level tuning, all optional: ``leader_turn_bank_deg``, ``wingman_max_bank_deg``,
-    ``wingman_accel_ref_mps2``, ``avoid_m``.
+    ``wingman_accel_ref_mps2``, ``avoid_m``, ``layered_join`` (bool, default true: first
+    join in altitude layers), ``wingman_join_climb_mps`` (wingmen's climb limit while joining).
 
 Every error is a :class:`uavsim.scenario.ScenarioError` naming file, key and reason.
 """
@@ -67,12 +68,13 @@ from uavsim.scenario import Scenario, ScenarioError
 _SHAPE_KEYS = {"shape", "lateral_spacing_m", "longitudinal_spacing_m", "height_step_m", "side", "columns",
                "strike_position"}
 _GROUP_KEYS = ({"group", "leader", "separation_m", "reconfig_tol_m", "guidance", "assembly", "changes", "losses",
-                "leader_turn_bank_deg", "wingman_max_bank_deg", "wingman_accel_ref_mps2", "avoid_m"} | _SHAPE_KEYS)
+                "leader_turn_bank_deg", "wingman_max_bank_deg", "wingman_accel_ref_mps2", "avoid_m",
+                "layered_join", "wingman_join_climb_mps"} | _SHAPE_KEYS)
 _PARAM_KEYS = {f.name for f in fields(FormationParams)}
 _ASSEMBLY_KEYS = {"point_enu_m", "radius_m", "direction", "speed_mps", "formed_tol_m", "hold_s",
                   "exit_heading_tol_deg", "timeout_s"}
 _TYPES: dict[str, type | tuple] = {"shape": str, "side": str, "strike_position": str, "columns": int,
-                                   "turn_feedforward": bool, "direction": str}
+                                   "turn_feedforward": bool, "direction": str, "layered_join": bool}
 
 
 def _fail(file: str, key: str, reason: str) -> ScenarioError:
@@ -208,7 +210,9 @@ def parse_formations(sc: Scenario) -> list[GroupSpec]:
             prev = _shape(file, cw, c, prev)
             changes.append(ShapeChange(t_s, prev))
         extra: dict[str, Any] = {}
-        for k in ("separation_m", "reconfig_tol_m", "wingman_accel_ref_mps2", "avoid_m"):
+        if "layered_join" in t:
+            extra["layered_join"] = _value(file, where, "layered_join", t["layered_join"])
+        for k in ("separation_m", "reconfig_tol_m", "wingman_accel_ref_mps2", "avoid_m", "wingman_join_climb_mps"):
             if k in t:
                 v = _value(file, where, k, t[k])
                 if v < 0.0 or (v == 0.0 and k != "avoid_m"):

@@ -379,8 +379,8 @@ def _parse_events(c: Checker, events: list, sc: Scenario, threats: ThreatField) 
             raise c.fail(w, "expected a table")
         kind = c.get(ev, "kind", w, str)
         t_s = c.get(ev, "t_s", w, float)
-        if not 0.0 <= t_s <= sc.duration_s:
-            raise c.fail(f"{w}.t_s", f"must be within the run (0..{sc.duration_s} s), got {t_s}")
+        if not t_s >= 0.0:  # an event past the end (a shortened run) simply never happens
+            raise c.fail(f"{w}.t_s", f"must be >= 0, got {t_s}")
         if kind == "popup_threat":
             c.unknown_keys(ev, {"kind", "t_s", "radar", "weapon", "no_fly"}, w)
             given = [k for k in ("radar", "weapon", "no_fly") if k in ev]
