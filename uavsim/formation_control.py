@@ -570,6 +570,19 @@ class FormationController:
         self._active = Reconfig(kind, t_s, detail=detail)
         self.log.reconfigs.append(self._active)
 
+    def set_slot_heights(self, t_s: float, d_h_m: Mapping[int, float], detail: str) -> None:
+        """Move members' slots to new heights D_h [m] (eq. 9) as a reconfiguration: the group
+        counts as re-forming (out of the formed-flight statistics) until every slot error is
+        back within tolerance. Re-applied heights that are already set change nothing."""
+        changed = False
+        for m, dh in d_h_m.items():
+            slot = self.slots.get(m)
+            if m != self.leader and slot is not None and slot.d_h_m != dh:
+                self.slots[m] = dataclasses.replace(slot, d_h_m=float(dh))
+                changed = True
+        if changed and (self._active is None or self._active.kind != "slot_heights"):
+            self._start_reconfig(t_s, "slot_heights", detail)
+
     def release(self, uid: int) -> None:
         """Let member ``uid`` leave the group (e.g. a GCS RTL): from the next tick the group
         re-forms without it, as after a loss, and no longer commands it."""

@@ -519,16 +519,13 @@ class MissionController:
         Re-applied every tick once open: a re-layout after a loss must not undo it.
         """
         ctl = g.controller
-        h_lead = float(ctl.tracker.h_route_m) if math.isfinite(ctl.tracker.h_route_m) else self.layer_alt[ctl.leader]
-        for m, slot in list(ctl.slots.items()):
-            if m != ctl.leader and m in self.layer_alt:
-                dh = self.layer_alt[m] - self.layer_alt[ctl.leader]
-                if slot.d_h_m != dh:
-                    ctl.slots[m] = replace(slot, d_h_m=dh)
+        h0 = self.layer_alt[ctl.leader]
+        ctl.set_slot_heights(self.t_s, {m: self.layer_alt[m] - h0 for m in ctl.slots if m in self.layer_alt},
+                             "open onto the post-split altitude layers")
         if not g.opened:
             g.opened = True
             self.log("open", f"group {g.name} opens vertically onto its altitude layers before the split",
-                     None, {"layers_m": {str(u): self.layer_alt[u] for u in g.members}, "leader_h_m": h_lead})
+                     None, {"layers_m": {str(u): self.layer_alt[u] for u in g.members}})
 
     def _uncross(self, g: GroupState, states: dict[int, UAVState]) -> None:
         """Re-match the group's jammers to its stations and strikers to its target slots by
