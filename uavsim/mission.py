@@ -825,10 +825,9 @@ class MissionController:
             task, m = self.tasks[u], self.fleet.members[u]
             if before.get(u) == task.target:
                 continue
-            if task.target is None:
+            if task.target is None:  # nothing left for it: a striker does not loiter in the threat area
                 task.t_a = None
-                task.phase = "hold"
-                task.hold_point = np.array([m.state.pos_enu_m[0], m.state.pos_enu_m[1], self.layer_alt[u]])
+                self._go_home(task, m, m.state, "no target left for it")
                 continue
             self._send(task, m, m.state, self._aim(task), f"re-allocated to {task.target}", "hold_until_eta")
         for tid in changed:
