@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -139,6 +140,9 @@ def test_gcs_rtl_sends_that_uav_home(tmp_path):
                                                 0, 0, 0, 0, 0, 0, 0, 0))
             sent["t"] = t_s
             sent["pos2"] = fleet.members[2].state.pos_enu_m.copy()
+            # the link reads its socket at most every few ms of wall time; give it that much,
+            # as a real GCS link would have, so the next tick sees the command
+            time.sleep(0.05)
 
     sc = _two_aircraft(tmp_path, low_route=False)
     s = run_scenario(sc, out_dir=tmp_path / "out", gcs_url=gcs.url, on_tick=operator)
@@ -147,7 +151,7 @@ def test_gcs_rtl_sends_that_uav_home(tmp_path):
     assert acks and acks[0].result == mavlink2.MAV_RESULT_ACCEPTED
     assert s["events"].get("rtl") == 1
     rtl = [e for e in read_events(tmp_path / "out" / "run.mcap") if e["kind"] == "rtl"]
-    assert rtl and rtl[0]["uav_id"] == 2 and rtl[0]["t_s"] - sent["t"] <= 0.5  # the link polls at 5 Hz
+    assert rtl and rtl[0]["uav_id"] == 2 and rtl[0]["t_s"] - sent["t"] <= 0.11  # acted on within 2 ticks
     home = sc.aircraft[1].position_enu_m
     by_id = {u["id"]: u for u in s["uavs"]}
     d_then = np.linalg.norm(sent["pos2"][:2] - home[:2])

@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field, fields, replace
+from math import atan2 as _atan2, cos as _cos, hypot as _hypot, isfinite as _isfinite
+from math import radians as _radians, sin as _sin, sqrt as _sqrt
 from pathlib import Path
 from typing import Any
 
@@ -78,13 +80,13 @@ class _EnuConverter:
 
     def __call__(self, lat_deg: float, lon_deg: float, h_m: float) -> tuple[float, float, float]:
         # _ecef inlined (the same operations in the same order): this runs per UAV per tick.
-        lat = math.radians(lat_deg)
-        lon = math.radians(lon_deg)
-        s = math.sin(lat)
-        n = self._A / math.sqrt(1.0 - self._E2 * s * s)
-        nhc = (n + h_m) * math.cos(lat)
-        dx = nhc * math.cos(lon) - self._x0
-        dy = nhc * math.sin(lon) - self._y0
+        lat = _radians(lat_deg)
+        lon = _radians(lon_deg)
+        s = _sin(lat)
+        n = self._A / _sqrt(1.0 - self._E2 * s * s)
+        nhc = (n + h_m) * _cos(lat)
+        dx = nhc * _cos(lon) - self._x0
+        dy = nhc * _sin(lon) - self._y0
         dz = (n * (1.0 - self._E2) + h_m) * s - self._z0
         sl, cl, so, co = self._sl, self._cl, self._so, self._co
         t = co * dx + so * dy
@@ -521,15 +523,20 @@ class Airframe:
         self._check_block(n_steps * self.dt_s)
         return self.status
 
-    def advance(self, n_steps: int) -> UAVState:
-        """:meth:`run` ``n_steps`` then :meth:`state` — the same result, one property read.
+    def advance(self, n_steps: int, cmd: Commands | None = None) -> UAVState:
+        """:meth:`set_commands` (if ``cmd``), :meth:`run` ``n_steps``, then :meth:`state`.
 
-        The fleet loop's step: the crash checks and the state share a single read of the
-        JSBSim properties instead of two.
+        The same result as those three calls, cheaper: the fleet loop's step, where the crash
+        checks and the state share a single read of the JSBSim properties. A crashed or
+        ended aircraft ignores ``cmd``.
         """
         if self.status != "ok" or not self._trimmed:
             self.run(n_steps)             # no-op / raises exactly as run() does
             return self.state()
+        if cmd is not None:
+            self._cmd_nz.set_double_value(cmd.nz_g)
+            self._cmd_p.set_double_value(cmd.roll_rate_rps)
+            self._cmd_thr.set_double_value(cmd.throttle)
         run = self._fdm.run
         try:
             for _ in range(n_steps):
@@ -555,7 +562,7 @@ class Airframe:
         agl_m = agl_ft * FT_TO_M
         vt_mps = vt_fps * FT_TO_M
         ve_mps = ve_fps * FT_TO_M
-        if not (math.isfinite(agl_m) and math.isfinite(vt_mps) and math.isfinite(phi) and math.isfinite(q)):
+        if not (_isfinite(agl_m) and _isfinite(vt_mps) and _isfinite(phi) and _isfinite(q)):
             self._crash("NaN in the flight state")
         elif agl_m <= CRASH_AGL_M:
             self._crash(f"ground contact (AGL {agl_m:.1f} m)")
@@ -597,7 +604,7 @@ class Airframe:
 
     def _state_from(self, v: list[float]) -> UAVState:
         """The state from the values of :data:`_STATE_PROPS` (JSBSim units), or a crash on NaN."""
-        if not math.isfinite(sum(v)):         # NaN or inf anywhere
+        if not _isfinite(sum(v)):             # NaN or inf anywhere
             self._crash("NaN in the flight state")
             return self._last_good_state()
         (t_s, lat, lon, h_ft, agl_ft, vn_fps, ve_fps, vd_fps, phi, theta, psi, p, q, r, nz,
@@ -607,8 +614,8 @@ class Airframe:
         vn, ve, vd = vn_fps * FT_TO_M, ve_fps * FT_TO_M, vd_fps * FT_TO_M
         # Positional, in the order checked against _UAVSTATE_FIELDS at import.
         s = UAVState(t_s, np.array((e, n, u)), np.array((ve, vn, -vd)), lat, lon, h_m,
-                     agl_ft * FT_TO_M, phi, theta, psi_to_yaw_enu(psi), math.atan2(vn, ve),
-                     p, q, r, nz, vt_fps * FT_TO_M, math.hypot(vn, ve), alpha, beta,
+                     agl_ft * FT_TO_M, phi, theta, psi_to_yaw_enu(psi), _atan2(vn, ve),
+                     p, q, r, nz, vt_fps * FT_TO_M, _hypot(vn, ve), alpha, beta,
                      fuel_lbs * LBS_TO_KG, throttle, self.status)
         self._last_state = s
         return s

@@ -132,6 +132,13 @@ class Fleet:
     def alive_ids(self) -> list[int]:
         return [uid for uid, m in self.members.items() if m.alive]
 
+    def any_alive(self) -> bool:
+        """True while at least one aircraft flies (stops at the first: a per-tick check)."""
+        for m in self.members.values():
+            if m.state.status == "ok":
+                return True
+        return False
+
     def step(self, commands: dict[int, Commands]) -> list[tuple[int, str]]:
         """Apply ``commands`` and advance every live aircraft by one guidance period.
 
@@ -146,10 +153,7 @@ class Fleet:
             if prev.status != "ok":       # not m.alive, without the property call
                 continue
             af = m.airframe
-            cmd = commands.get(uid)
-            if cmd is not None:
-                af.set_commands(cmd)
-            st = m.state = af.advance(n)
+            st = m.state = af.advance(n, commands.get(uid))
             # Plain floats: numpy on two 3-vectors costs more than the whole sum.
             x0, y0, z0 = prev.pos_enu_m.tolist()
             x1, y1, z1 = st.pos_enu_m.tolist()

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from math import asin as _asin, atan as _atan, cos as _cos, isfinite as _isfinite, sqrt as _sqrt
 from typing import Any, Mapping
 
 import numpy as np
@@ -34,6 +35,7 @@ import numpy as np
 from uavsim.frames import G0_MPS2
 from uavsim.state import Commands, UAVState
 
+_PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _TWO_OVER_PI = 2.0 / math.pi
@@ -261,11 +263,14 @@ class Autopilot:
         ``nz_max = min(nz_max_g, margin (V_eas / V_stall)^2)`` (ISA density for the EAS) and
         ``bank_max = min(max_bank_rad, acos(1 / nz_max))``, at least 5 deg.
         """
-        g = self.gains
+        t = 1.0 - 2.25577e-5 * (alt_msl_m if alt_msl_m > 0.0 else 0.0)
+        return self._limits(v_tas_mps, t ** 4.2559 if t > 0.05 else 0.0)
+
+    def _limits(self, v_tas_mps: float, sigma: float) -> tuple[float, float]:
+        """:meth:`manoeuvre_limits` for a given ISA density ratio ``sigma`` (0 above ~42 km)."""
+        g = self._gains
         nz_hi, bank = g.nz_max_g, g.max_bank_rad
         if g.stall_speed_eas_mps > 0.0:
-            t = 1.0 - 2.25577e-5 * (alt_msl_m if alt_msl_m > 0.0 else 0.0)
-            sigma = t ** 4.2559 if t > 0.05 else 0.0
             nz_avail = g.stall_nz_margin * v_tas_mps * v_tas_mps * sigma / (g.stall_speed_eas_mps ** 2)
             if nz_avail < nz_hi:
                 nz_hi = nz_avail if nz_avail > 1.0 else 1.0
@@ -303,8 +308,8 @@ class Autopilot:
                          v_cmd_mps: float, dt_s: float) -> Commands:
         # Straight-line vector field (Nelson et al. 2007): approach angle grows with the
         # cross-track error up to chi_inf, so the course converges without overshoot.
-        g = self.gains
-        chi_c = chi_path - g.chi_inf_rad * _TWO_OVER_PI * math.atan(g.k_xtrack_per_m * e_left)
+        g = self._gains
+        chi_c = chi_path - g.chi_inf_rad * _TWO_OVER_PI * _atan(g.k_xtrack_per_m * e_left)
         return self._fly(state, chi_c, 0.0, h_cmd_m, v_cmd_mps, dt_s)
 
     def track_orbit(self, state: UAVState, center_enu_m, radius_m: float, ccw: bool,
@@ -340,22 +345,29 @@ class Autopilot:
     # ------------------------------------------------------------------ loops
     def _fly(self, s: UAVState, chi_c: float, turn_rate_ff: float, h_cmd_m: float,
              v_cmd_mps: float, dt_s: float) -> Commands:
+        # Runs per UAV per guidance tick: the state and gains are read into locals once, and
+        # every expression keeps the operation order of the loop equations (bit-identical).
         if not dt_s > 0.0:
             raise ValueError(f"guidance dt_s must be positive, got {dt_s}")
-        if not (math.isfinite(h_cmd_m) and math.isfinite(v_cmd_mps) and v_cmd_mps > 0.0):
+        if not (_isfinite(h_cmd_m) and _isfinite(v_cmd_mps) and v_cmd_mps > 0.0):
             raise ValueError(f"bad altitude / speed command {h_cmd_m}, {v_cmd_mps}")
-        g = self.gains
+        g = self._gains
+        v_tas = s.airspeed_mps
+        h = float(s.pos_enu_m[2])
+        # ISA density ratio, computed once for the speed floor and the manoeuvre limits.
+        alt = s.alt_msl_m
+        t = 1.0 - 2.25577e-5 * (alt if alt > 0.0 else 0.0)
+        sigma = t ** 4.2559 if t > 0.05 else 0.0
         if g.stall_speed_eas_mps > 0.0 and g.min_speed_stall_factor > 0.0:
-            t = 1.0 - 2.25577e-5 * (s.alt_msl_m if s.alt_msl_m > 0.0 else 0.0)
-            sigma = t ** 4.2559 if t > 0.05 else 0.05
-            v_floor = g.min_speed_stall_factor * g.stall_speed_eas_mps / math.sqrt(sigma)
-            v_cmd_mps = v_floor if v_cmd_mps < v_floor else v_cmd_mps
+            v_floor = g.min_speed_stall_factor * g.stall_speed_eas_mps / _sqrt(sigma if t > 0.05 else 0.05)
+            if v_cmd_mps < v_floor:
+                v_cmd_mps = v_floor
         # Reference shaping: the flown references move towards the commands no faster than
         # the airframe can follow (climb / acceleration limits), so a step or an infeasibly
         # steep route becomes a feasible ramp; its rate is the climb feed-forward.
         h_ref = self.h_ref_m
         if h_ref != h_ref:                       # NaN: first call, start from where we are
-            h_ref = float(s.pos_enu_m[2])
+            h_ref = h
         step = h_cmd_m - h_ref
         lim = g.climb_ref_fraction * g.climb_rate_max_mps * dt_s
         step = lim if step > lim else (-lim if step < -lim else step)
@@ -363,7 +375,7 @@ class Autopilot:
         climb_ff = step / dt_s
         v_ref = self.v_ref_mps
         if v_ref != v_ref:
-            v_ref = s.airspeed_mps if s.airspeed_mps > 1.0 else v_cmd_mps
+            v_ref = v_tas if v_tas > 1.0 else v_cmd_mps
         step = v_cmd_mps - v_ref
         lim = g.accel_ref_mps2 * dt_s
         step = lim if step > lim else (-lim if step < -lim else step)
@@ -371,28 +383,29 @@ class Autopilot:
         accel_ff = step / dt_s
         self.h_ref_m = h_ref
         self.v_ref_mps = v_ref
-        v_air = s.airspeed_mps if s.airspeed_mps > 1.0 else 1.0
+        v_air = v_tas if v_tas > 1.0 else 1.0
         v_gnd = s.groundspeed_mps if s.groundspeed_mps > 1.0 else 1.0
         phi = s.roll_rad
 
         # Lateral: course -> turn rate -> bank -> roll rate. The paper's heading is CCW
         # positive and JSBSim's bank right-wing-down positive: a left turn needs negative bank.
-        dchi = (chi_c - s.course_rad + math.pi) % _TWO_PI - math.pi
+        dchi = (chi_c - s.course_rad + _PI) % _TWO_PI - _PI
         omega_c = g.k_course_per_s * dchi + turn_rate_ff
-        phi_c = -math.atan(v_gnd * omega_c / G0_MPS2)
-        nz_hi, lim = self.manoeuvre_limits(s.airspeed_mps, s.alt_msl_m)
+        phi_c = -_atan(v_gnd * omega_c / G0_MPS2)
+        nz_hi, lim = self._limits(v_tas, sigma)
         phi_c = lim if phi_c > lim else (-lim if phi_c < -lim else phi_c)
         e_phi = phi_c - phi
-        p_c = g.k_bank_per_s * e_phi + self._i_bank
+        i_bank = self._i_bank
+        p_c = g.k_bank_per_s * e_phi + i_bank
         p_max = g.roll_rate_max_rps
         if -p_max < p_c < p_max or p_c * e_phi < 0.0:
-            ib = self._i_bank + g.ki_bank_per_s2 * e_phi * dt_s
+            ib = i_bank + g.ki_bank_per_s2 * e_phi * dt_s
             self._i_bank = 0.2 if ib > 0.2 else (-0.2 if ib < -0.2 else ib)
         p_c = p_max if p_c > p_max else (-p_max if p_c < -p_max else p_c)
 
         # Longitudinal: altitude -> climb rate -> flight path -> nz, with nz = cos(gamma)/cos(phi)
         # holding the vertical lift component in a banked turn.
-        e_h = h_ref - float(s.pos_enu_m[2])
+        e_h = h_ref - h
         hdot_c = climb_ff + g.k_alt_per_s * e_h
         lim = g.climb_rate_max_mps
         hdot_c = lim if hdot_c > lim else (-lim if hdot_c < -lim else hdot_c)
@@ -400,30 +413,34 @@ class Autopilot:
         sg_c = 0.5 if sg_c > 0.5 else (-0.5 if sg_c < -0.5 else sg_c)
         sg = float(s.vel_enu_mps[2]) / v_air
         sg = 0.9 if sg > 0.9 else (-0.9 if sg < -0.9 else sg)
-        gamma_c = math.asin(sg_c)
-        cos_phi = math.cos(phi)
+        gamma_c = _asin(sg_c)
+        cos_phi = _cos(phi)
         if cos_phi < self._cos_phi_floor:
             cos_phi = self._cos_phi_floor
-        nz_c = (self.nz_offset_g + math.cos(gamma_c) / cos_phi
-                + (v_air / G0_MPS2) * g.k_gamma_per_s * (gamma_c - math.asin(sg)) + self._i_alt)
-        nz_hi += self.nz_offset_g
+        nz_offset = self.nz_offset_g
+        i_alt = self._i_alt
+        nz_c = (nz_offset + _cos(gamma_c) / cos_phi
+                + (v_air / G0_MPS2) * g.k_gamma_per_s * (gamma_c - _asin(sg)) + i_alt)
+        nz_hi += nz_offset
         a_excess = s.alpha_rad - g.alpha_protect_rad
         if a_excess > 0.0:  # unload: pull no more than the nz we have, minus the excess
             cap = s.nz_g - g.k_alpha_protect_g_per_rad * a_excess
             nz_hi = cap if cap < nz_hi else nz_hi
-        nz = nz_hi if nz_c > nz_hi else (g.nz_min_g if nz_c < g.nz_min_g else nz_c)
+        nz_min = g.nz_min_g
+        nz = nz_hi if nz_c > nz_hi else (nz_min if nz_c < nz_min else nz_c)
         if nz == nz_c or (nz_c - nz) * e_h < 0.0:
-            ia = self._i_alt + g.ki_alt_g_per_m_s * e_h * dt_s
+            ia = i_alt + g.ki_alt_g_per_m_s * e_h * dt_s
             lim = g.alt_int_max_g
             self._i_alt = lim if ia > lim else (-lim if ia < -lim else ia)
 
         # Speed: airspeed -> throttle increment about trim, plus climb-power feed-forward.
-        e_v = v_ref - s.airspeed_mps
-        thr_c = (self.trim_throttle + g.kp_speed_per_mps * e_v + self._i_speed
+        e_v = v_ref - v_tas
+        i_speed = self._i_speed
+        thr_c = (self.trim_throttle + g.kp_speed_per_mps * e_v + i_speed
                  + g.k_climb_throttle_per_mps * hdot_c + g.k_accel_throttle_per_mps2 * accel_ff)
         thr = 1.0 if thr_c > 1.0 else (0.0 if thr_c < 0.0 else thr_c)
         if thr == thr_c or (thr_c - thr) * e_v < 0.0:
-            iv = self._i_speed + g.ki_speed_per_m * e_v * dt_s
+            iv = i_speed + g.ki_speed_per_m * e_v * dt_s
             lim = g.speed_int_max
             self._i_speed = lim if iv > lim else (-lim if iv < -lim else iv)
 
@@ -618,16 +635,20 @@ class RouteTracker:
 
     def update(self, state: UAVState, dt_s: float) -> Commands:
         """Commands for this guidance tick; advances legs / fillet turns as they are passed."""
-        x, y = float(state.pos_enu_m[0]), float(state.pos_enu_m[1])
-        for _ in range(self.n_legs + 1):    # at most one pass over the route per tick
-            leg = self._legs[self.leg_index]
+        pos = state.pos_enu_m
+        x, y = float(pos[0]), float(pos[1])
+        legs, fillets = self._legs, self._fillets
+        n_legs = len(legs)
+        for _ in range(n_legs + 1):         # at most one pass over the route per tick
+            i = self.leg_index
+            leg = legs[i]
             rx, ry = x - leg.ax, y - leg.ay
             along = leg.ux * rx + leg.uy * ry
             self.along_track_m = along
             self.cross_track_m = leg.ux * ry - leg.uy * rx
-            f = self._fillets[self.leg_index]
+            f = fillets[i]
             if self.in_turn:
-                nxt = self._legs[(self.leg_index + 1) % self.n_legs]
+                nxt = legs[(i + 1) % n_legs]
                 # Roll out once past the arc's tangent point on the next leg.
                 if nxt.ux * (x - nxt.ax) + nxt.uy * (y - nxt.ay) >= f.lead_m:
                     self._advance_leg(state, f.lead_m)
@@ -644,7 +665,7 @@ class RouteTracker:
                     self.on_straight = False
                     continue
                 if f is None and along >= leg.length_m:
-                    if not self.loop and self.leg_index >= self.n_legs - 1:
+                    if not self.loop and i >= n_legs - 1:
                         self.done = True
                     else:
                         self._advance_leg(state, 0.0)
@@ -665,11 +686,13 @@ class RouteTracker:
             if (h_c - leg.bz) * dh >= 0.0:
                 h_c = leg.bz
         self.on_straight = along >= self._straight_from_m and not self.done
-        v_c = self._leg_speed(leg)
+        v_c = self.speed_override_mps       # _leg_speed(leg), inlined on this per-tick path
+        if v_c is None:
+            v_c = leg.v_mps
         self.h_route_m, self.v_route_mps = h_c, v_c
-        cmd = self.autopilot._track_line_geom(state, leg.chi_rad, self.cross_track_m, h_c,
-                                              v_c, dt_s)
-        self.h_cmd_m, self.v_cmd_mps = self.autopilot.h_ref_m, self.autopilot.v_ref_mps
+        ap = self.autopilot
+        cmd = ap._track_line_geom(state, leg.chi_rad, self.cross_track_m, h_c, v_c, dt_s)
+        self.h_cmd_m, self.v_cmd_mps = ap.h_ref_m, ap.v_ref_mps
         return cmd
 
     def _leg_speed(self, leg: "_Leg") -> float:

@@ -194,7 +194,7 @@ def run_scenario(scenario: str | Path | Scenario, *, seed: int | None = None,
                     time.sleep(lag)
             if k % 20 == 0:
                 bar.update(fleet.t_s, len(fleet.alive_ids()), len(fleet.members))
-            if not fleet.alive_ids():
+            if not fleet.any_alive():
                 break
         bar.update(fleet.t_s, len(fleet.alive_ids()), len(fleet.members))
     except KeyboardInterrupt:
