@@ -65,6 +65,9 @@ LAYER_M = 35.0
 #: is on its layer before the group fans out.
 OPEN_DIST_M = 5500.0
 
+#: Vertical spacing of the strikers arriving together over one target [m].
+TARGET_STACK_M = 45.0
+
 #: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
 MAX_LOITER_ORBITS = 3
 
@@ -574,9 +577,13 @@ class MissionController:
                      None, {"uavs": uids, "goals": [str(goals[j][0] if role == "jammer" else goals[j]) for j in cols]})
 
     def _aim(self, task: Task) -> np.ndarray:
-        """The striker's goal: over its target, at its own altitude layer."""
+        """The striker's goal: over its target, at an altitude of its own among the target's
+        strikers (they arrive together, possibly from different groups, so each target
+        stacks its strikers ``TARGET_STACK_M`` apart)."""
         tgt = self.targets[task.target]
-        return np.array([tgt.pos[0], tgt.pos[1], self.layer_alt[task.uid]])
+        mates = sorted(u for u in tgt.assigned if self.fleet.members[u].alive) or [task.uid]
+        j = mates.index(task.uid) if task.uid in mates else len(mates)
+        return np.array([tgt.pos[0], tgt.pos[1], self._strike_alt() + TARGET_STACK_M * j])
 
     def _send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None:
         r = self._plan(m, st.pos_enu_m, st.course_rad, goal, why=why)
