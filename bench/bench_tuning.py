@@ -7,7 +7,7 @@ linear vs nonlinear rise times and the margins of the tuned (qbar-scheduled) gai
 of the cruise speed band. The gains go to a temporary file (the repository's
 gains files are not touched). Run::
 
-    python bench/tuning.py [ew_uav strike_uav] [--alt 2000] [--speed MPS]
+    python bench/bench_tuning.py [ew_uav strike_uav] [--alt 2000] [--speed MPS]
 """
 
 from __future__ import annotations

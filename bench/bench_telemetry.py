@@ -6,7 +6,7 @@ Measures, for N UAVs ticked at 20 Hz of sim time:
   * MCAP (and tlog) bytes per UAV-hour of sim time.
 State generation is excluded from the timings. Usage:
 
-    python bench/telemetry.py [--uavs 32] [--sim-s 300] [--repeat 3]
+    python bench/bench_telemetry.py [--uavs 32] [--sim-s 300] [--repeat 3]
 """
 
 from __future__ import annotations

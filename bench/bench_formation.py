@@ -13,7 +13,7 @@
 
 Run::
 
-    python bench/formation.py [--ticks 2000] [--demo-s 1400] [--skip-demo]
+    python bench/bench_formation.py [--ticks 2000] [--demo-s 1400] [--skip-demo]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Batch throughput: 1 vs 2 local workers, and a Dask LocalCluster against the local pool.
 
-    python bench/batch.py [SCENARIO] [--runs N] [--set KEY=VALUE ...] [--synthetic]
+    python bench/bench_batch.py [SCENARIO] [--runs N] [--set KEY=VALUE ...] [--synthetic]
 
 Real cases by default (``scenarios/route_demo.toml`` shortened with ``--set
 duration_s=...``); ``--synthetic`` uses a pure-Python CPU-bound case of about the same
