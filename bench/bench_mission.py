@@ -32,24 +32,9 @@ from uavsim.scenario import load_scenario
 sc = load_scenario(scenario)
 res = {}
 if mode == "bare":
-    from uavsim.airframe import Airframe
-    from uavsim.state import Commands
-    fdms = []
-    for a in sc.aircraft:
-        af = Airframe(a.type, sc.origin, dt_s=sc.dt_s)
-        af.trim(a.position_enu_m, a.heading_rad, a.speed_mps)
-        af.set_commands(Commands(af.trim_nz_g, 0.0, af.trim_throttle))
-        fdms.append(af._fdm)
-    n = sc.steps_per_guidance
-    ticks = int(round(bare_s * sc.guidance_hz))
-    t0 = time.perf_counter()
-    for _ in range(ticks):
-        for f in fdms:
-            run = f.run
-            for _ in range(n):
-                run()
-    wall = time.perf_counter() - t0
-    res = {"steps": len(fdms) * ticks * n, "wall_s": wall}
+    sys.path.insert(0, str(Path("bench").resolve()))
+    from bench_flight import bare  # the same bare-JSBSim loop as bench_flight (a)
+    res = {"rate": bare(sc, bare_s)}
 else:
     from uavsim.runner import run_scenario
     kw = {}
@@ -91,7 +76,7 @@ def main() -> None:
         a = child("bare", args.scenario, tmp, args.bare_s)
         b = child("plain", args.scenario, tmp, args.bare_s)
         c = None if args.no_telemetry else child("telemetry", args.scenario, tmp, args.bare_s)
-    a_rate, b_rate = a["steps"] / a["wall_s"], b["steps"] / b["wall_s"]
+    a_rate, b_rate = a["rate"], b["steps"] / b["wall_s"]
     print(f"scenario: {args.scenario}")
     print(f"(a) bare JSBSim, 32 airframes : {a_rate:12,.0f} aircraft-steps/s   RSS {a['rss_mb']:.0f} MB")
     print(f"(b) mission, no output        : {b_rate:12,.0f} aircraft-steps/s   RSS {b['rss_mb']:.0f} MB"
