@@ -58,12 +58,12 @@ ETA_SPEED_MARGIN_MPS = 2.0
 #: After the split each UAV of a group flies its own altitude layer, this far apart [m]
 #: (alternately above and below the transit altitude, the leader on it): strikers
 #: converging on one target, or paths crossing as the group fans out, never share a level.
-LAYER_M = 35.0
+LAYER_M = 40.0
 
 #: The formation opens vertically onto those layers (slot heights D_h, eq. 9) when its
 #: leader is this much farther than the split radius from the IP [m], so every aircraft
 #: is on its layer before the group fans out.
-OPEN_DIST_M = 5500.0
+OPEN_DIST_M = 7000.0
 
 #: Vertical spacing of the strikers arriving together over one target [m].
 TARGET_STACK_M = 45.0
@@ -179,6 +179,7 @@ class MissionController:
         self.groups: dict[str, GroupState] = {}
         self.layer_alt: dict[int, float] = {}
         self._build_groups()
+        self._striker_rank = {u: k for k, u in enumerate(sorted(u for u, t in self.tasks.items() if t.cls == "B"))}
         self._allocate_initial()
 
     # ------------------------------------------------------------------ set-up
@@ -577,13 +578,11 @@ class MissionController:
                      None, {"uavs": uids, "goals": [str(goals[j][0] if role == "jammer" else goals[j]) for j in cols]})
 
     def _aim(self, task: Task) -> np.ndarray:
-        """The striker's goal: over its target, at an altitude of its own among the target's
-        strikers (they arrive together, possibly from different groups, so each target
-        stacks its strikers ``TARGET_STACK_M`` apart)."""
+        """The striker's goal: over its target, at an altitude of its own. Strikers arrive
+        together, possibly from both groups and after re-allocations, so every class-B UAV
+        of the fleet has a fixed level ``TARGET_STACK_M`` from the others."""
         tgt = self.targets[task.target]
-        mates = sorted(u for u in tgt.assigned if self.fleet.members[u].alive) or [task.uid]
-        j = mates.index(task.uid) if task.uid in mates else len(mates)
-        return np.array([tgt.pos[0], tgt.pos[1], self._strike_alt() + TARGET_STACK_M * j])
+        return np.array([tgt.pos[0], tgt.pos[1], self._strike_alt() + TARGET_STACK_M * self._striker_rank[task.uid]])
 
     def _send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None:
         r = self._plan(m, st.pos_enu_m, st.course_rad, goal, why=why)
