@@ -451,11 +451,8 @@ class MissionController:
 
     def _fly(self, task: Task, m: Member, st: UAVState, t_s: float, dt_s: float) -> Commands:
         ap = m.autopilot
-        if task.phase == "hold":
-            c = task.hold_point
-            return ap.track_orbit(st, c, self.spec.jammer_orbit_radius_m, True, c[2], self.spec.transit_speed_mps, dt_s)
-        if task.phase == "station":
-            c = task.station
+        if task.phase in ("hold", "station"):  # orbit the holding point / the jamming station
+            c = task.hold_point if task.phase == "hold" else task.station
             return ap.track_orbit(st, c, self.spec.jammer_orbit_radius_m, True, c[2], self.spec.transit_speed_mps, dt_s)
         tr = task.tracker
         if task.loiter_until is not None:
@@ -778,16 +775,23 @@ class MissionController:
         self.losses.append({"uav": uid, "cause": cause, "t_s": round(t_s, 3)})
         if log:
             self.log("uav_lost", f"UAV {uid} lost: {cause}", uid)
+        self.tasks[uid].phase = "done"
+        self._relinquish(uid, "lost")
+
+    def _relinquish(self, uid: int, what: str) -> None:
+        """``uid`` gives up its task (``what`` happened to it): a strike it still owed is
+        re-allocated, a jamming station handed to the nearest reserve."""
         task = self.tasks[uid]
-        task.phase = "done"
-        if task.role == "striker" and not task.released and task.target:
+        if task.role == "striker" and task.target and not task.released:
             tgt = self.targets[task.target]
             if uid in tgt.assigned:
                 tgt.assigned.remove(uid)
+            task.target, task.role = None, "reserve"
             if tgt.destroyed_t is None:
-                self._reallocate(f"UAV {uid} lost before striking {task.target}")
+                self._reallocate(f"UAV {uid} {what} before striking {tgt.id}")
         elif task.role == "jammer" and task.radar:
             self._replace_jammer(uid)
+            task.role, task.radar = "reserve", None
 
     def _replace_jammer(self, uid: int) -> None:
         """The nearest reserve class-A UAV takes over the station of jammer ``uid``."""
@@ -875,16 +879,7 @@ class MissionController:
         task, m = self.tasks[uid], self.fleet.members[uid]
         if task.phase == "formation":
             self.groups[task.group].controller.release(uid)
-        if task.role == "striker" and task.target and not task.released:
-            tgt = self.targets[task.target]
-            if uid in tgt.assigned:
-                tgt.assigned.remove(uid)
-            task.target, task.role = None, "reserve"
-            if tgt.destroyed_t is None:
-                self._reallocate(f"UAV {uid} aborted ({why})")
-        elif task.role == "jammer" and task.radar:
-            self._replace_jammer(uid)
-            task.role, task.radar = "reserve", None
+        self._relinquish(uid, f"aborted ({why})")
         self._go_home(task, m, m.state, why)
 
     def end_of_phase_checks(self) -> None:
