@@ -110,12 +110,26 @@ def test_reposition_guided_item_and_change_speed(tmp_path, circles):
     assert c.sysid == 2 and c.kind == "goto"
     got = _exchange(tel, gcs, 1.0, st, ticks=1)
     assert _hb_modes(got) == {1: "GUIDED", 2: "GUIDED", 3: "AUTO"}
-    # DO_CHANGE_SPEED: param2 airspeed [m/s]; -1 = no change; absurd speeds denied
-    got = _exchange(tel, gcs, 1.1, st, _cmd(gcs, 3, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, 42.0, -1))
-    assert _of(got, "COMMAND_ACK", 3)[0].result == mavlink2.MAV_RESULT_ACCEPTED
+    # DO_CHANGE_SPEED: param2 airspeed [m/s]; -1 = no change; absurd speeds denied at once
     got = _exchange(tel, gcs, 1.1, st, _cmd(gcs, 3, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, 1e6, -1))
     assert _of(got, "COMMAND_ACK", 3)[0].result == mavlink2.MAV_RESULT_DENIED
-    assert tel.poll_commands() == [GcsCommand(3, "speed", (42.0,))]
+    got = _exchange(tel, gcs, 1.1, st, _cmd(gcs, 3, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, -1, -1))
+    assert _of(got, "COMMAND_ACK", 3)[0].result == mavlink2.MAV_RESULT_ACCEPTED
+    # a plausible speed: the ACK waits for the mission's answer (it may refuse: formation, t_a)
+    got = _exchange(tel, gcs, 1.1, st, _cmd(gcs, 3, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, 42.0, -1))
+    assert not _of(got, "COMMAND_ACK", 3)
+    (c,) = tel.poll_commands()
+    assert c == GcsCommand(3, "speed", (42.0,)) and c.ack_token
+    tel.resolve(c, True)
+    got = _exchange(tel, gcs, 1.2, st, ticks=1)
+    assert _of(got, "COMMAND_ACK", 3)[0].result == mavlink2.MAV_RESULT_ACCEPTED
+    _exchange(tel, gcs, 1.3, st, _cmd(gcs, 2, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, 30.0, -1))
+    (c,) = tel.poll_commands()
+    tel.resolve(c, False)
+    tel.resolve(c, False)  # answered once only
+    got = _exchange(tel, gcs, 1.4, st, ticks=1)
+    assert [a.result for a in _of(got, "COMMAND_ACK", 2)] == [mavlink2.MAV_RESULT_DENIED]
+    assert tel.link.stats.commands_refused == 1
     tel.close()
     gcs.close()
 

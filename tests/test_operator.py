@@ -83,6 +83,15 @@ def test_loiter_goto_auto_and_upload_in_a_mission(tmp_path):
                 2000.0,
             )
         ),
+        # DO_CHANGE_SPEED: UAV 1 (held by the operator) takes it; striker 5 flies to a
+        # coordinated arrival time, so the mission refuses, and the ACK says so (it waits for
+        # the mission's answer)
+        45.0: lambda: gcs.send(
+            gcs.tx.command_long_encode(1, 1, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 34.0, -1, 0, 0, 0, 0)
+        ),
+        46.0: lambda: gcs.send(
+            gcs.tx.command_long_encode(5, 1, mavlink2.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 34.0, -1, 0, 0, 0, 0)
+        ),
         60.0: lambda: gcs.send(
             gcs.tx.command_long_encode(1, 1, mavlink2.MAV_CMD_DO_SET_MODE, 0, custom, 10, 0, 0, 0, 0, 0)
         ),
@@ -141,6 +150,12 @@ def test_loiter_goto_auto_and_upload_in_a_mission(tmp_path):
     assert (1, mavlink2.MAV_CMD_DO_SET_MODE, 0) in acks
     ev = read_events(out / "run.mcap")
     text = [(round(e["t_s"], 1), e["kind"], e["uav_id"], e["text"]) for e in ev]
+    speed = mavlink2.MAV_CMD_DO_CHANGE_SPEED
+    assert [a for a in acks if a[1] == speed] == [
+        (1, speed, mavlink2.MAV_RESULT_ACCEPTED),
+        (5, speed, mavlink2.MAV_RESULT_DENIED),
+    ], (acks, [x for x in text if x[2] == 5])
+    assert any(x[1] == "operator_refused" and x[2] == 5 and "speed change refused" in x[3] for x in text)
     # LOITER on jammer 1: a reserve takes over its radar, and UAV 1 holds near where it was
     takeover = [
         x for x in text if x[1] == "reallocation" and "takes over jamming" in x[3] and "from UAV 1" in x[3]

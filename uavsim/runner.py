@@ -251,7 +251,8 @@ def run_scenario(
                 for cmd in telemetry.poll_commands():
                     # telemetry has written the gcs_command event (at t); count it here
                     events["gcs_command"] = events.get("gcs_command", 0) + 1
-                    _handle_gcs_command(fleet, controllers, cmd, log, on_route, t)
+                    ok = _handle_gcs_command(fleet, controllers, cmd, log, on_route, t)
+                    telemetry.resolve(cmd, ok)
             if control is not None:
                 control.serve(t)  # drains the viewers' commands; blocks here while paused
             cmds: dict[int, Commands] = {}
@@ -494,17 +495,18 @@ def _handle_gcs_command(
     log: Callable[..., None],
     on_route: Callable[[int, np.ndarray], None],
     t_s: float,
-) -> None:
+) -> bool:
     """Act on a GCS request at sim time ``t_s``: the controller owning the UAV decides; an
-    RTL no controller handles sends the UAV straight home."""
+    RTL no controller handles sends the UAV straight home. True when the command was carried
+    out, False when it was refused or nobody flies that UAV."""
     m = fleet.members.get(cmd.sysid)
     if m is None or not m.alive:
-        return
+        return False
     for ctl in controllers:
         if ctl.operator_command(t_s, cmd.kind, cmd.sysid, "GCS command", cmd=cmd):
-            return
+            return True
     if cmd.kind != "rtl":
-        return
+        return False
     from uavsim.flight.guidance import RouteTracker
 
     home, here = m.spec.position_enu_m, m.state.pos_enu_m
@@ -518,6 +520,7 @@ def _handle_gcs_command(
     m.loiter_at = np.array(home, float)
     log(t_s, "rtl", f"UAV {m.id} returning to launch on GCS command", m.id)
     on_route(m.id, np.array([here, home]))
+    return True
 
 
 def _connect_gcs(telemetry: Any, desks: list[Any]) -> None:

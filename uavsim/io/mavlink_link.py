@@ -137,12 +137,16 @@ class GcsCommand:
         The command's parameters (as received for rtl; converted as above otherwise).
     points : tuple
         Waypoints ``((e, n, u), ...)`` [m] of an uploaded mission.
+    ack_token : int
+        Non-zero when the GCS's COMMAND_ACK waits for the mission's answer: pass the command
+        back to :meth:`MavlinkLink.resolve` with the outcome (not part of equality).
     """
 
     sysid: int
     kind: str
     params: tuple[float, ...] = ()
     points: tuple[tuple[float, float, float], ...] = ()
+    ack_token: int = field(default=0, compare=False)
 
 
 @dataclass
@@ -160,6 +164,7 @@ class LinkStats:
     ignored_other_target: int = 0
     commands_accepted: int = 0
     commands_unsupported: int = 0
+    commands_refused: int = 0
     last_send_error: str = ""
     errnos: dict[int, int] = field(default_factory=dict)
 
@@ -494,6 +499,9 @@ class MavlinkLink(_Streams):
         self._fuel0: dict[int, float] = {}
         self._home_alt: dict[int, float] = {sid: origin.h_m for sid in self._enc}
         self._commands: list[GcsCommand] = []
+        # COMMAND_ACKs that wait for the mission's decision: token -> (connection, command, gcs ids)
+        self._pending_acks: dict[int, tuple[Any, int, int, int]] = {}
+        self._next_ack_token = 1
         self._home_cache: dict[int, tuple[tuple[float, float, float], Any, bytes]] = {}
         self._text_id = 0
         self._last_poll = -math.inf
@@ -954,7 +962,14 @@ class MavlinkLink(_Streams):
             elif not (math.isfinite(v) and 5.0 <= v <= 200.0):
                 result = c.MAV_RESULT_DENIED
             else:
-                result = self._push(GcsCommand(sid, "speed", (v,)), None)
+                # only the mission knows whether it may change this UAV's speed (formation,
+                # coordinated arrival): the ACK waits for its answer (resolve)
+                token = self._next_ack_token
+                result = self._push(GcsCommand(sid, "speed", (v,), ack_token=token), None)
+                if result == c.MAV_RESULT_ACCEPTED:
+                    self._next_ack_token += 1
+                    self._pending_acks[token] = (m, cmd, gs, gc)
+                    return
         elif cmd == c.MAV_CMD_GET_HOME_POSITION:
             self._home_position(m, sid)
             result = c.MAV_RESULT_ACCEPTED
@@ -1009,6 +1024,28 @@ class MavlinkLink(_Streams):
     def _uploaded(self, sid: int, wps_enu_m: np.ndarray) -> None:
         pts = tuple(tuple(float(v) for v in p) for p in wps_enu_m)
         self._push(GcsCommand(sid, "mission", (), pts), "AUTO")  # type: ignore[arg-type]
+
+    def resolve(self, cmd: GcsCommand, accepted: bool) -> None:
+        """Send the COMMAND_ACK that waited for the mission's answer to ``cmd``.
+
+        Parameters
+        ----------
+        cmd : GcsCommand
+            A command from :meth:`take_commands`; one without an ``ack_token`` was
+            acknowledged on arrival and is ignored here.
+        accepted : bool
+            True: ACCEPTED; False: DENIED (the reason goes out as a STATUSTEXT from the mission).
+        """
+        pending = self._pending_acks.pop(cmd.ack_token, None)
+        if pending is None:
+            return
+        m, command, gs, gc = pending
+        result = mavlink2.MAV_RESULT_ACCEPTED if accepted else mavlink2.MAV_RESULT_DENIED
+        if not accepted:
+            self.stats.commands_accepted -= 1  # counted on arrival; the mission refused it
+            self.stats.commands_refused += 1
+        m.send(m.command_ack_encode(command, result, 0, 0, gs, gc))
+        self._send_buffer()
 
     def take_commands(self) -> list[GcsCommand]:
         """Commands received since the last call (after reading the sockets)."""

@@ -470,6 +470,12 @@ class Telemetry:
             )
         return cmds
 
+    def resolve(self, cmd: GcsCommand, accepted: bool) -> None:
+        """The mission's answer to a polled GCS command: sends the COMMAND_ACK that waited for it
+        (:meth:`MavlinkLink.resolve`); nothing for commands acknowledged on arrival."""
+        if not self._closed and self.link is not None:
+            self.link.resolve(cmd, accepted)
+
     @property
     def stats(self) -> dict[str, Any]:
         """Counters: MCAP messages, flushes, MAVLink packets / errors."""
