@@ -40,6 +40,7 @@ cost-to-go estimate; otherwise (or if no detour exists) the route is planned fro
 
 from __future__ import annotations
 
+import bisect
 import heapq
 import math
 from collections.abc import Mapping, Sequence
@@ -52,6 +53,14 @@ from .errors import GoalInNoFlyZone, InvalidInput, StartInNoFlyZone, Unreachable
 from .threats import ThreatField
 
 _TWO_PI = 2.0 * math.pi
+#: a re-plan keeps the old route only up to the first waypoint whose cost-to-go the pop-ups
+#: raised by more than this fraction (of the cost-to-go from here) above the rise here
+_REPLAN_RISE_TOL = 0.005
+#: farthest shortcut (in waypoints) a re-plan's detour smoothing tries
+_SMOOTH_SPAN = 8
+#: a re-plan's pursued detour drops points within this fraction of a leg of the straight
+#: line (before smoothing; the refinement moves the kept ones)
+_SIMPLIFY_TOL = 0.05
 
 
 def _wrap(a):
@@ -364,12 +373,22 @@ class _GridHeuristic:
     virtual source linked to each goal's node by that goal's cost-to-go.
     """
 
-    def __init__(self, grid: CostGrid, goals: Sequence[_Goal]):
+    def __init__(self, grid: CostGrid, goals: Sequence[_Goal], tree: tuple | None = None):
         self.grid = grid
-        self.ctg = grid.cost_to_go([(g.pos, g.ctg) for g in goals], "guide")
+        if tree is None:
+            tree = grid.cost_to_go_tree([(g.pos, g.ctg) for g in goals], "guide")
+        self.ctg, self.succ = tree
         self.gpos = np.array([g.pos for g in goals])
         self.gctg = np.array([g.ctg for g in goals])
         self.w_len = grid.w_len
+
+    def repaired(self, grid: CostGrid) -> _GridHeuristic:
+        """This field on ``grid`` (this one's grid plus pop-ups), repaired locally."""
+        ctg, succ, _ = grid.repair_cost_to_go(self.grid, self.ctg, self.succ, "guide")
+        out = _GridHeuristic.__new__(_GridHeuristic)
+        out.grid, out.ctg, out.succ = grid, ctg, succ
+        out.gpos, out.gctg, out.w_len = self.gpos, self.gctg, self.w_len
+        return out
 
     def many(self, Q: np.ndarray) -> np.ndarray:
         """Heuristic at points Q (N, 3): bilinear grid cost-to-go, never below straight line."""
@@ -633,6 +652,70 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
         kept.append(best_j)
         d = W[best_j] - W[i]
         psi_prev = math.atan2(d[1], d[0])
+        i = best_j
+    return W[kept]
+
+
+def _simplify(P: np.ndarray, tol: float) -> np.ndarray:
+    """Indices of the points Douglas-Peucker keeps of a polyline P (K, 2) at tolerance [m]."""
+    keep = np.zeros(P.shape[0], dtype=bool)
+    keep[[0, -1]] = True
+    stack = [(0, P.shape[0] - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, d = P[i], P[j] - P[i]
+        q = P[i + 1 : j] - a
+        n = math.hypot(d[0], d[1])
+        dist = np.abs(q[:, 0] * d[1] - q[:, 1] * d[0]) / n if n > 0 else np.hypot(q[:, 0], q[:, 1])
+        k = int(np.argmax(dist))
+        if dist[k] > tol:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return np.nonzero(keep)[0]
+
+
+def _smooth_pairs(
+    ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, first_free: bool
+) -> np.ndarray:
+    """:func:`_smooth`'s greedy shortcut with every candidate leg costed in one batch.
+
+    The same rule (from each kept waypoint jump to the farthest one reachable by a feasible
+    direct leg no dearer than the sub-path it replaces, turn limits checked at both ends),
+    for the short detours of a re-plan: one integration call instead of one per kept
+    waypoint.
+    """
+    lim = ctx.lim
+    K = W.shape[0]
+    if K <= 2:
+        return W
+    ia, ja = np.triu_indices(K, 1)
+    near = ja - ia <= _SMOOTH_SPAN
+    ia, ja = ia[near], ja[near]
+    c = _segments_feasible(ctx, W[ia], W[ja], free_short=(ia == 0) if first_free else None)
+    C = np.full((K, K), math.inf)
+    C[ia, ja] = c
+    cum = np.concatenate([[0.0], np.cumsum(C[np.arange(K - 1), np.arange(1, K)])])
+    d = W[None, :, :] - W[:, None, :]
+    psi_ij = np.arctan2(d[..., 1], d[..., 0])
+    leg_psi = np.diff(W, axis=0)
+    leg_psi = np.arctan2(leg_psi[:, 1], leg_psi[:, 0])
+    kept = [0]
+    i = 0
+    psi_prev = psi_in
+    while i < K - 1:
+        best_j = i + 1
+        js = np.arange(i + 2, K)
+        if js.size:
+            pij = psi_ij[i, js]
+            nxt = np.where(js < K - 1, leg_psi[np.minimum(js, K - 2)], pij if psi_out is None else psi_out)
+            ok = _turn_ok(psi_prev, pij, lim.max_turn_rad) & _turn_ok(pij, nxt, lim.max_turn_rad)
+            ok &= C[i, js] <= cum[js] - cum[i] + 1e-9
+            if np.any(ok):
+                best_j = int(js[np.nonzero(ok)[0][-1]])
+        kept.append(best_j)
+        psi_prev = float(psi_ij[i, best_j])
         i = best_j
     return W[kept]
 
@@ -1042,7 +1125,11 @@ def replan(
     if np.linalg.norm(W_old[m + 1] - p) < 1e-6 and m + 2 < W_old.shape[0]:
         skip = 2  # exactly at a waypoint: the next leg is the one to fly
     rem = np.vstack([p[None, :], W_old[m + skip :]])
-    cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=True)
+    oc = previous.search_cache if isinstance(previous.search_cache, _Cache) else None
+    # the leg costs steer the repair only (the result is re-evaluated exactly); they are
+    # compared with the old route's exact exposures only when no old field is known
+    exact = previous_field is None and oc is None
+    cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=exact)
     d0 = rem[1] - rem[0]
     heading_ok = bool(_turn_ok(heading_rad, math.atan2(d0[1], d0[0]), limits.max_turn_rad))
     partial = bool(length[0] < limits.min_leg_m - 1e-6)
@@ -1051,7 +1138,6 @@ def replan(
     # where along the remaining route did the threat get worse? compare densities of the
     # old and new fields at the integration samples (or whole legs without an old field)
     old_field = previous_field
-    oc = previous.search_cache if isinstance(previous.search_cache, _Cache) else None
     if old_field is None and oc is not None:
         old_field = oc.field
     extra = _added_threats(old_field, field) if old_field is not None else None
@@ -1142,7 +1228,47 @@ def replan(
         )
 
     glob = None
+    if config.heuristic == "grid":
+        grid_new, key_new = new_grid()
+        old_h = oc.heuristic if oc is not None else None
+        if not (
+            isinstance(old_h, _GridHeuristic)
+            and oc is not None
+            and cheap_grid() is not None
+            and old_h.grid is oc.grid
+            and old_h.gpos.shape == (1, 3)
+            and np.allclose(old_h.gpos[0], goal)
+            and float(old_h.gctg[0]) == 0.0
+        ):
+            old_h = None
+        if old_h is not None:
+            glob = old_h.repaired(grid_new)  # LPA*-style: only the pop-ups' dependants
+        else:
+            glob = _GridHeuristic(grid_new, [_Goal(goal, 0.0, 0.0, psi_goal, -1)])
+        if heading_ok and arcs:
+            fast = _grid_repair(
+                ctx,
+                glob,
+                rem,
+                cost,
+                length,
+                cum,
+                heading_rad,
+                psi_goal,
+                partial,
+                budget,
+                arcs,
+                key_new,
+                old_h,
+            )
+            if fast is not None:
+                return fast
     try:
+        if glob is not None:
+            # the repaired field's detour failed (or the heading / range rule it out): a
+            # searched detour accepted against the same estimate would not be better than a
+            # fresh plan on the repaired field, which is what follows
+            raise Unreachable("no repair on the repaired field")
         if not heading_ok:
             raise Unreachable("current heading incompatible with the old route")
         if not arcs:
@@ -1156,7 +1282,8 @@ def replan(
             # LPA*-style consistency on the updated cost-to-go field h: the old route is kept
             # only as far as (its cost so far) + h(there) still matches h(here); past the first
             # waypoint where it does not, the new optimum has already left the old route
-            glob = _GridHeuristic(new_grid()[0], [_Goal(goal, 0.0, 0.0, psi_goal, -1)])
+            if glob is None:
+                glob = _GridHeuristic(new_grid()[0], [_Goal(goal, 0.0, 0.0, psi_goal, -1)])
             hw = glob.many(rem)
             cc = np.concatenate([[0.0], np.cumsum(cost)])
             bad = np.nonzero(cc + hw > (1.0 + config.replan_consistency) * hw[0])[0]
@@ -1265,6 +1392,198 @@ def replan(
         _grid=new_grid(),
     )
     return fresh
+
+
+def _grid_repair(
+    ctx: _Ctx,
+    heur: _GridHeuristic,
+    rem: np.ndarray,
+    cost: np.ndarray,
+    length: np.ndarray,
+    cum: np.ndarray,
+    heading_rad: float,
+    psi_goal: float | None,
+    partial: bool,
+    budget: float,
+    arcs: list,
+    key: tuple,
+    old_heur: _GridHeuristic | None = None,
+) -> Route | None:
+    """Fast re-plan: a detour that pursues the repaired whole-map cost-to-go tree.
+
+    The old route is kept from here as far as it stays consistent with the repaired field
+    (``replan_consistency``) and up to ``replan_margin_legs`` before the first worsened
+    sample. From there legs of ``leg_m`` pursue the grid's optimal path (the tree of the
+    repaired field, a D* Lite-style backward search kept between plans), each turn clamped to
+    the turn limit and each climb to the climb limit; at every step the legs straight to the
+    rejoin points (old waypoints past the worsened stretch, and the goal) are costed, and
+    the detour rejoins once that (plus the old suffix) is no dearer than one more pursuit leg
+    plus the field's cost-to-go. The detour is then smoothed and refined like a fresh plan;
+    the kept prefix and suffix were refined already and the pop-ups add no density there.
+    ``None`` when a constraint breaks or the cost exceeds ``1 + replan_accept`` times the
+    field's cost-to-go (the caller then searches).
+    """
+    cfg, lim = ctx.cfg, ctx.lim
+    leg = cfg.leg_m
+    p = rem[0]
+    grid = heur.grid
+    if not np.isfinite(heur.ctg.ravel()[grid.node(p)]):
+        return None
+    leg_psi = np.arctan2(rem[1:, 1] - rem[:-1, 1], rem[1:, 0] - rem[:-1, 0])
+    margin = cfg.replan_margin_legs * leg
+    s_a = max(0.0, min(arcs) - margin)
+    hw = heur.many(rem)
+    if old_heur is not None:
+        # LPA*-style consistency, free of the grid's bias: the old route was optimal on the
+        # old field, so where the pop-ups raise the cost-to-go at a waypoint more than here,
+        # the new optimum from here has left the old route before that waypoint
+        rise = hw - old_heur.many(rem)
+        bad = np.nonzero(rise - rise[0] > _REPLAN_RISE_TOL * hw[0])[0]
+    else:
+        cc = np.concatenate([[0.0], np.cumsum(cost)])
+        bad = np.nonzero(cc + hw > (1.0 + cfg.replan_consistency) * hw[0])[0]
+    if bad.size:
+        s_a = min(s_a, float(cum[max(0, int(bad[0]) - 1)]))
+    ka = min(int(np.searchsorted(cum, s_a, side="right")) - 1, length.size - 1)
+    if s_a - cum[ka] < lim.min_leg_m:
+        s_a = float(cum[ka])
+    if s_a == cum[ka]:
+        prefix, x_pos = rem[:ka], rem[ka]
+        x_psi = float(heading_rad) if ka == 0 else float(leg_psi[ka - 1])
+    else:
+        x_pos = rem[ka] + (s_a - cum[ka]) / length[ka] * (rem[ka + 1] - rem[ka])
+        prefix, x_psi = rem[: ka + 1], float(leg_psi[ka])
+    free = ka == 0 and s_a == 0.0 and partial
+    # rejoin points: old waypoints past the worsened stretch (and the goal)
+    s_b = max(arcs) + cfg.replan_margin_legs * leg
+    js = [j for j in range(ka + 1, rem.shape[0]) if cum[j] >= s_b][:3]
+    if rem.shape[0] - 1 not in js:
+        js.append(rem.shape[0] - 1)
+    J = np.array(js)
+    psi_o = [float(leg_psi[j]) if j < leg_psi.size else psi_goal for j in js]
+    suffix = np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
+    gp = grid.tree_path(heur.succ, x_pos)
+    sg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gp, axis=0), axis=1))]).tolist()
+    gx, gy = gp[:, 0].tolist(), gp[:, 1].tolist()
+    connect = cfg.connect_m or 4.0 * leg
+    step_m = leg
+    sin_c, sin_d = math.sin(lim.max_climb_rad), math.sin(lim.max_dive_rad)
+    boxes = [
+        (float(np.min(q[:, 0])), float(np.max(q[:, 0])), float(np.min(q[:, 1])), float(np.max(q[:, 1])))
+        for q in (np.asarray(z.polygon_xy, dtype=float) for z in ctx.field.no_fly)
+    ]
+    s_past = max(arcs)
+    rx, ry = rem[:, 0].tolist(), rem[:, 1].tolist()
+    cum_l, len_l = cum.tolist(), length.tolist()
+    z_aim = float(rem[J[0], 2])
+    pts = [x_pos]
+    pos, psi = x_pos, x_psi
+    ig = int(np.argmin(np.hypot(gp[:, 0] - x_pos[0], gp[:, 1] - x_pos[1])))
+    kseg = ka
+    joined = None
+    max_steps = int(2 * (sg[-1] + float(np.linalg.norm(rem[-1] - x_pos))) / leg) + 4
+    for step in range(max_steps):
+        px, py, pz = float(pos[0]), float(pos[1]), float(pos[2])
+        # pursue the grid path: its point one leg beyond the node nearest here
+        while ig + 1 < len(gx) and math.hypot(gx[ig + 1] - px, gy[ig + 1] - py) <= math.hypot(
+            gx[ig] - px, gy[ig] - py
+        ):
+            ig += 1
+        s_aim = sg[ig] + step_m
+        m = min(bisect.bisect_left(sg, s_aim), len(sg) - 1)
+        if m == 0 or s_aim >= sg[-1]:
+            ax, ay = (gx[-1], gy[-1]) if ig < len(gx) - 1 else (float(rem[-1, 0]), float(rem[-1, 1]))
+        else:
+            f = (s_aim - sg[m - 1]) / max(sg[m] - sg[m - 1], 1e-9)
+            ax, ay = gx[m - 1] + f * (gx[m] - gx[m - 1]), gy[m - 1] + f * (gy[m] - gy[m - 1])
+        if math.hypot(ax - px, ay - py) < 1e-6:
+            ax, ay = float(rem[-1, 0]), float(rem[-1, 1])
+        turn = (math.atan2(ay - py, ax - px) - psi + math.pi) % _TWO_PI - math.pi
+        hd = psi + max(-lim.max_turn_rad, min(lim.max_turn_rad, turn))
+        dz = max(-step_m * sin_d, min(step_m * sin_c, z_aim - pz))
+        h = math.sqrt(max(step_m * step_m - dz * dz, 0.0))
+        nxt = np.array([px + h * math.cos(hd), py + h * math.sin(hd), pz + dz])
+        lo_x, hi_x = min(px, nxt[0]), max(px, nxt[0])
+        lo_y, hi_y = min(py, nxt[1]), max(py, nxt[1])
+        if any(lo_x <= b[1] and hi_x >= b[0] and lo_y <= b[3] and hi_y >= b[2] for b in boxes):
+            # near a no-fly zone: the heading closest to the wanted one whose leg stays out
+            fan = psi + np.linspace(-lim.max_turn_rad, lim.max_turn_rad, max(cfg.n_headings, 3))
+            fan = fan[np.argsort(np.abs(_wrap(fan - hd)))]
+            ends = pos + np.column_stack([h * np.cos(fan), h * np.sin(fan), np.full(fan.size, dz)])
+            clear = ~ctx.field.segments_hit_no_fly(np.repeat(pos[None, :], fan.size, axis=0), ends)
+            if not np.any(clear):
+                return None
+            k = int(np.argmax(clear))
+            hd, nxt = float(fan[k]), ends[k]
+        # where along the old route are we (projection, the segment index only moves on)
+        while True:
+            sx, sy = rx[kseg + 1] - rx[kseg], ry[kseg + 1] - ry[kseg]
+            t = ((px - rx[kseg]) * sx + (py - ry[kseg]) * sy) / max(sx * sx + sy * sy, 1e-12)
+            if t > 1.0 and kseg + 1 < len(len_l):
+                kseg += 1
+                continue
+            break
+        if cum_l[kseg] + min(max(t, 0.0), 1.0) * len_l[kseg] >= s_past:
+            # past the worsened stretch: cost the legs straight to the rejoin points
+            d = rem[J] - pos
+            dist = np.linalg.norm(d, axis=1)
+            ok = (dist <= connect) & ((dist >= lim.min_leg_m - 1e-6) | (free and step == 0))
+            if np.any(ok):
+                psi_l = np.arctan2(d[:, 1], d[:, 0])
+                ok &= _turn_ok(psi, psi_l, lim.max_turn_rad) & ctx.climb_ok(pos, rem[J])
+                ok &= np.array(
+                    [
+                        psi_o[k] is None or bool(_turn_ok(psi_l[k], psi_o[k], lim.max_turn_rad))
+                        for k in range(J.size)
+                    ]
+                )
+            cand = np.nonzero(ok)[0]
+            if cand.size:
+                ends = np.vstack([rem[J[cand]], nxt[None, :]])
+                c, _, _, _, hit = ctx.legs(np.repeat(pos[None, :], ends.shape[0], axis=0), ends)
+                cont = float(c[-1] + heur.many(nxt[None, :])[0]) if not hit[-1] else math.inf
+                tot = np.where(hit[:-1], np.inf, c[:-1] + suffix[cand])
+                b = int(np.argmin(tot))
+                if tot[b] <= cont:
+                    joined = int(cand[b])
+                    break
+        if not lim.z_min_m <= nxt[2] <= lim.z_max_m:
+            return None
+        pts.append(nxt)
+        pos, psi = nxt, hd
+    if joined is None:
+        return None
+    P_ = np.array(pts)
+    if len(pts) > 1 and np.any(ctx.field.segments_hit_no_fly(P_[:-1], P_[1:])):
+        return None  # the pursuit cut a no-fly corner: the search goes round it
+    j = int(J[joined])
+    detour = np.vstack([np.array(pts), rem[j][None, :]])
+    detour = detour[_simplify(detour[:, :2], _SIMPLIFY_TOL * leg)]
+    # the detour gets the fresh plan's post-optimisation, on a shorter schedule: smoothing,
+    # then one refinement sweep per step from a quarter to an eighth of a leg
+    detour = _smooth_pairs(ctx, detour, x_psi, psi_o[joined], free)
+    if cfg.refine:
+        detour = _refine(ctx, detour, x_psi, psi_o[joined], free, leg / 4.0, leg / 8.0, max_sweeps=1)
+    W = np.vstack([prefix, detour, rem[j + 1 :]]) if prefix.size else np.vstack([detour, rem[j + 1 :]])
+    route = _make_route(
+        ctx,
+        W,
+        heading_rad,
+        psi_goal,
+        partial=bool(np.linalg.norm(W[1] - W[0]) < lim.min_leg_m - 1e-6),
+        expansions=0,
+        reuse="repaired",
+        cache=_Cache(ctx.field, heur, grid, key),
+    )
+    est = float(heur.many(p[None, :])[0])
+    if (
+        route.total_cost <= (1.0 + cfg.replan_accept) * est
+        and route.length_m <= budget + 1e-6
+        and not route_violations(route, ctx.field, replace(lim, max_route_m=budget))
+    ):
+        return route
+
+    return None
 
 
 def route_violations(route: Route, field: ThreatField, limits: PlatformLimits) -> list[str]:
