@@ -30,12 +30,22 @@ steps while cost falls and constraints hold).
 
 Re-planning (:func:`replan`): if the new threats leave the rest of the route no worse
 (density compared along it with the field the route was planned on) it is kept as is.
-Otherwise the unaffected prefix is kept up to ``replan_margin_legs`` before the first
-worsened point, a local detour is searched (small grid heuristic, small box) to a rejoin
-point on the old route after the last worsened point or a later old waypoint (the old
-suffix's cost as terminal cost), and the old suffix is kept. The repair is accepted if its
-cost is within ``replan_accept`` of the old remaining cost or of the new field's grid
-cost-to-go estimate; otherwise (or if no detour exists) the route is planned from scratch.
+Otherwise the route's whole-map grid gets the pop-ups' density only (a local update) and its
+goal cost-to-go field is repaired locally, D* Lite / LPA*-style: the field is a backward
+search from the goal, so it does not depend on where the aircraft now is, and since pop-ups
+only raise costs, only the nodes whose shortest-path tree runs through a node the pop-ups
+touched are solved again (:meth:`decision.costmap.CostGrid.repair_cost_to_go`; equal to a
+full Dijkstra). The old route is kept up to the first waypoint whose cost-to-go rose more
+than here (the new optimum has left it before that) and ``replan_margin_legs`` before the
+first worsened point; from there legs of ``leg_m`` pursue the repaired field's tree (turn
+and climb limits clamped, no-fly zones avoided with the nearest clear heading of the fan)
+until a straight leg to an old waypoint past the worsened stretch (or the goal) plus the old
+suffix is no dearer than pursuing further; the detour is smoothed and refined (one sweep per
+step, a quarter to an eighth of a leg). It is accepted if every constraint holds on the new
+field and it costs at most ``1 + replan_accept`` times the repaired cost-to-go; otherwise the
+route is planned from scratch on the repaired grid and field (no rebuild). With
+``heuristic="euclid"`` a local SAS detour to rejoin points on the old route is searched
+instead.
 """
 
 from __future__ import annotations
@@ -137,18 +147,21 @@ class PlannerConfig:
         when the best goal connection costs at most ``1 + optimality_tol`` times the lowest
         unweighted ``g + h`` still open (a focal-search style bound; exact when ``h`` is a
         lower bound).
-    replan_refine : run waypoint refinement on a re-planned detour too (slower replans;
-        shortcut smoothing always runs).
+    replan_refine : run waypoint refinement on a searched re-plan detour too (the
+        ``heuristic="euclid"`` path; shortcut smoothing always runs). The grid re-plan's
+        pursued detour is refined whenever ``refine`` is set.
     replan_margin_legs : the repaired stretch starts/ends this many legs before/after the
         part of the old route where the threat got worse.
     replan_pad_legs : padding of the local detour search box, in legs (at least the length
-        of the worsened stretch).
+        of the worsened stretch; searched detours only).
     replan_accept : a repaired route is kept only if its cost is at most ``1 + replan_accept``
         times the grid cost-to-go from the current position on the new field (about 2 %
         above the optimum); otherwise plan from scratch (reusing that grid).
-    replan_consistency : a re-plan keeps the old route from the current position only up to
-        the last waypoint where (cost flown so far on the new field) + (new grid cost-to-go
-        there) is within this fraction of the cost-to-go from the current position.
+    replan_consistency : without the old route's cost-to-go field, a re-plan keeps the old
+        route from the current position only up to the last waypoint where (cost flown so
+        far on the new field) + (new grid cost-to-go there) is within this fraction of the
+        cost-to-go from the current position (with the old field, the rise of the cost-to-go
+        is compared instead; module notes).
     extra_expansions : once a goal connection exists, the search stops after this many
         times the expansions spent so far (plus 200) even if the optimality bound is not proven
         (caps the rare case of a heuristic far below the true cost).
@@ -1097,10 +1110,11 @@ def replan(
     Notes
     -----
     The old route's whole-map cost grid is updated with the pop-ups' density only (a local
-    update, no rebuild); the old route is kept from here as far as it stays consistent with
-    the updated cost-to-go (``replan_consistency``); a detour guided by that field rejoins
-    the old route (or reaches the goal) and is accepted within ``replan_accept`` of the
-    field's cost-to-go, else the route is planned afresh on the updated grid.
+    update, no rebuild) and its goal cost-to-go field repaired where the pop-ups change it
+    (LPA*-style); the old route is kept from here while it stays consistent with the
+    repaired field, a detour pursuing the field's tree rejoins it (or reaches the goal) and
+    is accepted within ``replan_accept`` of the field's cost-to-go when every constraint
+    holds, else the route is planned afresh on the repaired grid (module notes).
     """
     _validate_common(field, limits, config)
     p = _check_point(position, "position", limits)
