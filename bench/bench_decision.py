@@ -31,6 +31,7 @@ from decision.allocation import (  # noqa: E402
     allocate_planned,
     build_problem,
     planner_estimator,
+    satisficing_sets,
     solve_assignment,
     solve_greedy,
     solve_milp,
@@ -283,10 +284,24 @@ def bench_allocation(rng: np.random.Generator) -> None:
         ]
         if n == 8:
             uavs_n, tg = uavs, targets
-        for rows in (False, True) if n == 8 else (False,):
+        sets_full = None
+        if n <= 32:  # the answer on fully planned costs, to score the lazy answers against
+            full = planner_estimator(field, lim, PlannerConfig(leg_m=5000.0, n_climb=1), pk=lambda u, t: 0.8)
+            full.prepare(uavs_n, tg)
+            p_full, _ = build_problem(uavs_n, tg, full)
+            r_full = allocate(p_full, w)
+            sets_full = satisficing_sets(p_full, w)
+        for rows in (False, True) if n <= 32 else (False,):
             est_n = planner_estimator(field, lim, PlannerConfig(leg_m=5000.0, n_climb=1), pk=lambda u, t: 0.8)
             (_, r_n, _), dt_n = _timed(allocate_planned, uavs_n, tg, est_n, w, exact_rows=rows)
             extra = f"; vs all {n * m} routes planned {dt_n / t_full:.2f}" if n == 8 else ""
+            if sets_full is not None:
+                val = float(np.sum(sets_full.utility[r_n.x & sets_full.satisficing]))
+                same = sorted(r_n.pairs) == sorted(r_full.pairs)
+                extra += (
+                    f"; objective on fully planned costs {100 * (r_full.objective - val) / r_full.objective:.1f} %"
+                    f" below the full-planning optimum ({'same' if same else 'different'} pairs)"
+                )
             print(
                 f"  {n} x {m} planner-costed allocation{' (exact rows)' if rows else ''}: {dt_n * 1e3:6.0f} ms,"
                 f" {est_n.planned} exact routes of {n * m} pairs, {len(r_n.pairs)} pairs chosen{extra}"

@@ -772,6 +772,30 @@ class PlannerEstimator:
     ) -> tuple[np.ndarray, dict[tuple[int, int], PairEstimate]]:
         """Relaxed (lower-bound) estimates of every pair, one backward search per target.
 
+        Why the cost is a lower bound of the planned cost ``C = w_len L + w_threat X`` of a
+        level pair (start and target at the grid's altitude):
+
+        1. *Relaxation.* The planner's route obeys the turn, minimum-leg, climb and range
+           limits; the bound drops them, so it bounds the cheapest route of any shape.
+        2. *Density.* A grid edge is costed with the smaller of its end nodes' densities,
+           each the minimum over the node's 3 x 3 neighbourhood, i.e. over every grid cell
+           touching the node. Radar cover (``1 - d^2 / R^2``, floored at 0) is concave in
+           position, so its minimum over a cell is at a cell corner: a route crossing the
+           cell never sees less. Weapon envelopes (an annulus and an altitude cap) and weather
+           zones are indicator-shaped, not concave: there the bound holds only up to the
+           grid's sampling (spacing ``leg_m / 2``).
+        3. *Length.* An 8-connected grid path is at most ``1 / cos(22.5 deg) = 1.0824`` times
+           the straight line it follows, so the grid cost is divided by that stretch; the
+           piece from the start to its node is credited at ``w_len`` per metre, and the
+           result is never below ``w_len`` times the straight-line distance (which every
+           route pays).
+        4. *No-fly zones.* A node counts as blocked only when its whole 3 x 3 neighbourhood
+           is, so the relaxed graph never closes a gap a route could use.
+
+        The tests check ``lower bound <= planned cost`` pair by pair against
+        :func:`decision.planning.plan_route` on fields with radars, weapon sites and no-fly
+        walls (tests/test_planning_complete.py, tests/test_allocation_scale.py).
+
         Parameters
         ----------
         uavs, targets : sequences of UAV and Target
@@ -784,7 +808,7 @@ class PlannerEstimator:
         estimates : dict (i, j) -> PairEstimate
             Length [m] and exposure [m] of the relaxed path (no route).
         """
-        from .costmap import CostGrid
+        from .costmap import CostGrid, grid_key
 
         if self.map_xy is None:
             self.prepare(uavs, targets)
@@ -803,16 +827,23 @@ class PlannerEstimator:
                     gi.append(i)
                 if j not in gj:
                     gj.append(j)
+        spacing = cfg.heuristic_grid_m or cfg.leg_m / 2.0
         for (rcs, z), (ii, jj) in groups.items():
-            grid = CostGrid.build(
+            # the same grid the exact routes of level pairs are planned on (shared via the cache)
+            key = grid_key(bounds, spacing, z, rcs, self.jam_factors, cfg.w_len, cfg.w_threat)
+            grid = self.cache.grid(
                 self.field,
-                bounds,
-                cfg.heuristic_grid_m or cfg.leg_m / 2.0,
-                z,
-                self.field.radar_ranges(rcs, self.jam_factors),
-                cfg.w_len,
-                cfg.w_threat,
-                cfg.max_grid_nodes,
+                key,
+                lambda rcs=rcs, z=z: CostGrid.build(
+                    self.field,
+                    bounds,
+                    spacing,
+                    z,
+                    self.field.radar_ranges(rcs, self.jam_factors),
+                    cfg.w_len,
+                    cfg.w_threat,
+                    cfg.max_grid_nodes,
+                ),
             )
             G = [targets[j].pos_enu_m for j in jj]
             S = [uavs[i].pos_enu_m for i in ii]
@@ -888,6 +919,18 @@ def allocate_planned(
     exact. The returned problem holds exact values for the chosen pairs (and every pair
     planned on the way) and lower bounds elsewhere. Any other ``estimate`` callable is
     evaluated on every pair (:func:`build_problem`).
+
+    What is guaranteed: every chosen pair's length and exposure are those of its planned
+    route (:func:`decision.planning.plan_route` on the estimator's map). What is not: equality
+    with the allocation over fully planned costs. A pair's utility ``S - b R`` depends on its
+    whole row (the rejectability is scaled by the row's largest length and exposure and
+    normalised by the row's sum), so it is not monotone in the pair's own cost and a cost
+    lower bound gives no utility bound; the route exposures are small and steer ``R`` through
+    the row maximum, and the grid's exposure estimates are far from the planned ones. Measured
+    (bench/bench_decision.py, random 8 x 7 and 32 x 7 instances): the lazy answer scores
+    8-22 % below the full-planning optimum; ``exact_rows=True`` (chosen UAVs' rows exact, and
+    their rivals') equals it but then plans nearly every pair. The mission therefore plans
+    every pair up to ``uavsim.mission.allocator.EXACT_PAIRS_MAX`` pairs.
 
     Parameters
     ----------

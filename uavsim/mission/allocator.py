@@ -28,7 +28,10 @@ JamFn = Callable[[], "dict[str, float] | None"]
 
 #: Above this many UAV x target pairs the mission costs pairs by planner lower bounds and plans
 #: exact routes only for the pairs the allocator considers; at or below it every pair is planned
-#: (the paper's scenarios: 8 strikers x 7 targets, 24 jammers x 6 radars).
+#: (the paper's scenarios: 8 strikers x 7 targets, 24 jammers x 6 radars). Kept at 400 so the
+#: paper scenarios keep the answer on fully planned costs: the lazy answer is not provably the
+#: same (see decision.allocation.allocate_planned) and measured 8-22 % below it on 8 x 7 and
+#: 32 x 7 instances.
 EXACT_PAIRS_MAX = 400
 
 
