@@ -24,6 +24,11 @@ exposure of the edge, exposure approximated from the end-node densities) come in
   straight segment it follows) and never below ``w_len`` times the straight-line distance:
   the relaxed cost-to-go used as a lower bound of a pair's planned cost in allocation (turn,
   leg, climb and range limits relaxed; see :mod:`decision.allocation`).
+
+Re-planning keeps a goal's cost-to-go field with its shortest-path tree
+(:meth:`CostGrid.cost_to_go_tree`) and, after pop-up threats (which only raise costs),
+repairs it where they change it (:func:`repair_cost_to_go`, LPA*-style); :func:`tree_path`
+reads the grid's optimal path off the tree.
 """
 
 from __future__ import annotations
@@ -341,127 +346,6 @@ class CostGrid:
         succ[(succ < 0) | (succ >= n)] = -1
         return dist[:n].reshape(self.nx, self.ny), succ
 
-    def repair_cost_to_go(
-        self, old: CostGrid, ctg: np.ndarray, succ: np.ndarray, mode: str = "guide"
-    ) -> tuple[np.ndarray, np.ndarray, int]:
-        """Update ``old``'s cost-to-go field for this grid's higher costs (pop-ups), locally.
-
-        ``self`` must have ``old``'s geometry with densities no lower and no-fly nodes kept
-        (:meth:`with_added`). Since no edge got cheaper, a node keeps its cost-to-go exactly
-        when its tree path (``succ``) to the goal touches no node whose density or no-fly
-        flag changed; only those dependants (an LPA*-style "inconsistent" set) are solved
-        again: a Dijkstra on the subgraph they span, seeded from every edge into an
-        unaffected neighbour at ``c(u, w) + ctg(w)``. The result equals a full
-        :meth:`cost_to_go_tree` on this grid up to ties.
-
-        Parameters
-        ----------
-        old : CostGrid
-            The grid ``ctg`` / ``succ`` were computed on.
-        ctg : ndarray, (nx, ny)
-            Cost-to-go on ``old`` [1].
-        succ : ndarray of int, (nx * ny,)
-            Tree of ``ctg`` (:meth:`cost_to_go_tree`).
-        mode : {"guide", "hard", "lower"}
-            Edge-cost mode ``ctg`` was computed with.
-
-        Returns
-        -------
-        ctg : ndarray, (nx, ny)
-            Updated cost-to-go [1].
-        succ : ndarray of int, (nx * ny,)
-            Updated tree.
-        n_solved : int
-            Nodes solved again (0: nothing the field depends on changed).
-        """
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
-
-        if (old.nx, old.ny, old.bounds, old.spacing_m) != (self.nx, self.ny, self.bounds, self.spacing_m):
-            raise InvalidInput("repair_cost_to_go needs grids of the same geometry")
-        n = self.nx * self.ny
-        changed = (self.rho > old.rho) | (self.blocked & ~old.blocked)
-        val = ctg.ravel().copy()
-        succ = succ.copy()
-        if not np.any(changed):
-            return val.reshape(self.nx, self.ny), succ, 0
-        ar = np.arange(n)
-        root = succ < 0
-        nxt = np.where(root, ar, succ)
-        # a node's tree edge changed when either end did; its dependants are every node whose
-        # tree path runs through it (closure along succ by pointer jumping)
-        flag = (changed | changed[nxt]) & ~root
-        anc = nxt
-        for _ in range(int(math.ceil(math.log2(max(n, 2)))) + 2):
-            flag = flag | flag[anc]
-            anc2 = anc[anc]
-            if np.array_equal(anc2, anc):
-                break
-            anc = anc2
-        aff = flag & np.isfinite(val)
-        k = int(aff.sum())
-        if k == 0:
-            return val.reshape(self.nx, self.ny), succ, 0
-        a, b, c = self._edges(mode)
-        fa, fb = aff[a], aff[b]
-        touch = fa | fb
-        a, b, c, fa, fb = a[touch], b[touch], c[touch], fa[touch], fb[touch]
-        # directed view u -> w of the edges that touch the affected set
-        u = np.concatenate([a, b])
-        w = np.concatenate([b, a])
-        cc = np.concatenate([c, c])
-        fu, fw = np.concatenate([fa, fb]), np.concatenate([fb, fa])
-        inner = fu & fw
-        bnd = fu & ~fw & np.isfinite(val[w])
-        loc = np.full(n, -1)
-        nodes = np.nonzero(aff)[0]
-        loc[nodes] = np.arange(k)
-        # best exit of each affected node into the unaffected part
-        bu, bw, bcost = u[bnd], w[bnd], cc[bnd] + val[w[bnd]]
-        order = np.lexsort((bcost, bu))
-        bu, bw, bcost = bu[order], bw[order], bcost[order]
-        first = np.r_[True, bu[1:] != bu[:-1]] if bu.size else np.zeros(0, bool)
-        su, sw, sc = bu[first], bw[first], bcost[first]
-        rows = np.concatenate([loc[w[inner]], np.full(su.size, k)])
-        cols = np.concatenate([loc[u[inner]], loc[su]])
-        data = np.concatenate([cc[inner], sc])
-        graph = coo_matrix((data, (rows, cols)), shape=(k + 1, k + 1)).tocsr()
-        dist, pred = dijkstra(graph, indices=k, return_predecessors=True)
-        val[nodes] = dist[:k]
-        exit_of = np.full(k, -1)
-        exit_of[loc[su]] = sw
-        p = pred[:k]
-        new_succ = np.where((p >= 0) & (p < k), nodes[np.clip(p, 0, k - 1)], exit_of)
-        new_succ[~np.isfinite(dist[:k])] = -1
-        succ[nodes] = new_succ
-        return val.reshape(self.nx, self.ny), succ, k
-
-    def tree_path(self, succ: np.ndarray, p: Point) -> np.ndarray:
-        """Grid path from the node nearest ``p`` along ``succ`` to its goal node.
-
-        Parameters
-        ----------
-        succ : ndarray of int, (nx * ny,)
-            Tree of a cost-to-go field (:meth:`cost_to_go_tree`).
-        p : sequence of float
-            Start (x, y[, z]) ENU [m].
-
-        Returns
-        -------
-        ndarray, (K, 2)
-            Node positions (x, y) [m], first the node nearest ``p``.
-        """
-        x0, _, y0, _ = self.bounds
-        k = self.node(p)
-        out = [k]
-        while succ[k] >= 0 and len(out) <= self.nx * self.ny:
-            k = int(succ[k])
-            out.append(k)
-        idx = np.array(out)
-        return np.column_stack(
-            [x0 + self.spacing_m * (idx // self.ny), y0 + self.spacing_m * (idx % self.ny)]
-        )
-
     def lower_bounds(
         self, goals: Sequence[Point], starts: Sequence[Point], mode: str = "lower"
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -550,6 +434,131 @@ class CostGrid:
             + (1 - tx) * ty * ctg[i, j + 1]
             + tx * ty * ctg[i + 1, j + 1]
         )
+
+
+def repair_cost_to_go(
+    new: CostGrid, old: CostGrid, ctg: np.ndarray, succ: np.ndarray, mode: str = "guide"
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Update ``old``'s cost-to-go field for ``new``'s higher costs (pop-ups), locally.
+
+    ``new`` must have ``old``'s geometry with densities no lower and no-fly nodes kept
+    (:meth:`CostGrid.with_added`). Since no edge got cheaper, a node keeps its cost-to-go exactly
+    when its tree path (``succ``) to the goal touches no node whose density or no-fly
+    flag changed; only those dependants (an LPA*-style "inconsistent" set) are solved
+    again: a Dijkstra on the subgraph they span, seeded from every edge into an
+    unaffected neighbour at ``c(u, w) + ctg(w)``. The result equals a full
+    :meth:`CostGrid.cost_to_go_tree` on ``new`` up to ties.
+
+    Parameters
+    ----------
+    new : CostGrid
+        The grid with the pop-ups (:meth:`CostGrid.with_added` of ``old``).
+    old : CostGrid
+        The grid ``ctg`` / ``succ`` were computed on.
+    ctg : ndarray, (nx, ny)
+        Cost-to-go on ``old`` [1].
+    succ : ndarray of int, (nx * ny,)
+        Tree of ``ctg`` (:meth:`CostGrid.cost_to_go_tree`).
+    mode : {"guide", "hard", "lower"}
+        Edge-cost mode ``ctg`` was computed with.
+
+    Returns
+    -------
+    ctg : ndarray, (nx, ny)
+        Updated cost-to-go [1].
+    succ : ndarray of int, (nx * ny,)
+        Updated tree.
+    n_solved : int
+        Nodes solved again (0: nothing the field depends on changed).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    if (old.nx, old.ny, old.bounds, old.spacing_m) != (new.nx, new.ny, new.bounds, new.spacing_m):
+        raise InvalidInput("repair_cost_to_go needs grids of the same geometry")
+    n = new.nx * new.ny
+    changed = (new.rho > old.rho) | (new.blocked & ~old.blocked)
+    val = ctg.ravel().copy()
+    succ = succ.copy()
+    if not np.any(changed):
+        return val.reshape(new.nx, new.ny), succ, 0
+    ar = np.arange(n)
+    root = succ < 0
+    nxt = np.where(root, ar, succ)
+    # a node's tree edge changed when either end did; its dependants are every node whose
+    # tree path runs through it (closure along succ by pointer jumping)
+    flag = (changed | changed[nxt]) & ~root
+    anc = nxt
+    for _ in range(int(math.ceil(math.log2(max(n, 2)))) + 2):
+        flag = flag | flag[anc]
+        anc2 = anc[anc]
+        if np.array_equal(anc2, anc):
+            break
+        anc = anc2
+    aff = flag & np.isfinite(val)
+    k = int(aff.sum())
+    if k == 0:
+        return val.reshape(new.nx, new.ny), succ, 0
+    a, b, c = new._edges(mode)
+    fa, fb = aff[a], aff[b]
+    touch = fa | fb
+    a, b, c, fa, fb = a[touch], b[touch], c[touch], fa[touch], fb[touch]
+    # directed view u -> w of the edges that touch the affected set
+    u = np.concatenate([a, b])
+    w = np.concatenate([b, a])
+    cc = np.concatenate([c, c])
+    fu, fw = np.concatenate([fa, fb]), np.concatenate([fb, fa])
+    inner = fu & fw
+    bnd = fu & ~fw & np.isfinite(val[w])
+    loc = np.full(n, -1)
+    nodes = np.nonzero(aff)[0]
+    loc[nodes] = np.arange(k)
+    # best exit of each affected node into the unaffected part
+    bu, bw, bcost = u[bnd], w[bnd], cc[bnd] + val[w[bnd]]
+    order = np.lexsort((bcost, bu))
+    bu, bw, bcost = bu[order], bw[order], bcost[order]
+    first = np.r_[True, bu[1:] != bu[:-1]] if bu.size else np.zeros(0, bool)
+    su, sw, sc = bu[first], bw[first], bcost[first]
+    rows = np.concatenate([loc[w[inner]], np.full(su.size, k)])
+    cols = np.concatenate([loc[u[inner]], loc[su]])
+    data = np.concatenate([cc[inner], sc])
+    graph = coo_matrix((data, (rows, cols)), shape=(k + 1, k + 1)).tocsr()
+    dist, pred = dijkstra(graph, indices=k, return_predecessors=True)
+    val[nodes] = dist[:k]
+    exit_of = np.full(k, -1)
+    exit_of[loc[su]] = sw
+    p = pred[:k]
+    new_succ = np.where((p >= 0) & (p < k), nodes[np.clip(p, 0, k - 1)], exit_of)
+    new_succ[~np.isfinite(dist[:k])] = -1
+    succ[nodes] = new_succ
+    return val.reshape(new.nx, new.ny), succ, k
+
+
+def tree_path(grid: CostGrid, succ: np.ndarray, p: Point) -> np.ndarray:
+    """Grid path from the node nearest ``p`` along ``succ`` to its goal node.
+
+    Parameters
+    ----------
+    grid : CostGrid
+        The grid.
+    succ : ndarray of int, (nx * ny,)
+        Tree of a cost-to-go field (:meth:`CostGrid.cost_to_go_tree`).
+    p : sequence of float
+        Start (x, y[, z]) ENU [m].
+
+    Returns
+    -------
+    ndarray, (K, 2)
+        Node positions (x, y) [m], first the node nearest ``p``.
+    """
+    x0, _, y0, _ = grid.bounds
+    k = grid.node(p)
+    out = [k]
+    while succ[k] >= 0 and len(out) <= grid.nx * grid.ny:
+        k = int(succ[k])
+        out.append(k)
+    idx = np.array(out)
+    return np.column_stack([x0 + grid.spacing_m * (idx // grid.ny), y0 + grid.spacing_m * (idx % grid.ny)])
 
 
 def grid_key(

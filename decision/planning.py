@@ -34,7 +34,7 @@ Otherwise the route's whole-map grid gets the pop-ups' density only (a local upd
 goal cost-to-go field is repaired locally, D* Lite / LPA*-style: the field is a backward
 search from the goal, so it does not depend on where the aircraft now is, and since pop-ups
 only raise costs, only the nodes whose shortest-path tree runs through a node the pop-ups
-touched are solved again (:meth:`decision.costmap.CostGrid.repair_cost_to_go`; equal to a
+touched are solved again (:func:`decision.costmap.repair_cost_to_go`; equal to a
 full Dijkstra). The old route is kept up to the first waypoint whose cost-to-go rose more
 than here (the new optimum has left it before that) and ``replan_margin_legs`` before the
 first worsened point; from there legs of ``leg_m`` pursue the repaired field's tree (turn
@@ -58,7 +58,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .costmap import CostGrid, Point, grid_key, planning_map
+from .costmap import CostGrid, Point, grid_key, planning_map, repair_cost_to_go, tree_path
 from .errors import GoalInNoFlyZone, InvalidInput, StartInNoFlyZone, Unreachable
 from .threats import ThreatField
 
@@ -397,7 +397,7 @@ class _GridHeuristic:
 
     def repaired(self, grid: CostGrid) -> _GridHeuristic:
         """This field on ``grid`` (this one's grid plus pop-ups), repaired locally."""
-        ctg, succ, _ = grid.repair_cost_to_go(self.grid, self.ctg, self.succ, "guide")
+        ctg, succ, _ = repair_cost_to_go(grid, self.grid, self.ctg, self.succ, "guide")
         out = _GridHeuristic.__new__(_GridHeuristic)
         out.grid, out.ctg, out.succ = grid, ctg, succ
         out.gpos, out.gctg, out.w_len = self.gpos, self.gctg, self.w_len
@@ -1476,7 +1476,7 @@ def _grid_repair(
     J = np.array(js)
     psi_o = [float(leg_psi[j]) if j < leg_psi.size else psi_goal for j in js]
     suffix = np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
-    gp = grid.tree_path(heur.succ, x_pos)
+    gp = tree_path(grid, heur.succ, x_pos)
     sg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gp, axis=0), axis=1))]).tolist()
     gx, gy = gp[:, 0].tolist(), gp[:, 1].tolist()
     connect = cfg.connect_m or 4.0 * leg

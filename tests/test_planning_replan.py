@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from test_planning_complete import ALT, _reference
 
-from decision.costmap import CostGrid
+from decision.costmap import CostGrid, repair_cost_to_go
 from decision.planning import PlannerConfig, PlatformLimits, plan_route, planning_bounds, replan
 from decision.threats import NoFlyZone, Radar, ThreatField, WeaponSite
 
@@ -82,7 +82,7 @@ def test_repaired_cost_to_go_equals_a_full_dijkstra(seed):
         (NoFlyZone([(c[0] + 6e3, c[1]), (c[0] + 8e3, c[1]), (c[0] + 8e3, c[1] + 6e3)]),),
     )
     new = grid.with_added(pop, pop.radar_ranges(1.0))
-    rep, rsucc, n_solved = new.repair_cost_to_go(grid, ctg, succ)
+    rep, rsucc, n_solved = repair_cost_to_go(new, grid, ctg, succ)
     full, _ = new.cost_to_go_tree([(goal, 0.0)])
     assert 0 < n_solved < grid.nx * grid.ny  # local: not every node was solved again
     fin = np.isfinite(full)
