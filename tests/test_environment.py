@@ -15,7 +15,8 @@ from uavsim.core.scenario import ScenarioError, load_scenario
 from uavsim.core.sections import SectionError, parse_spec
 from uavsim.core.specs.environment import EnvironmentSpec
 from uavsim.flight.airframe import Airframe
-from uavsim.flight.environment import MILSPEC_TURBULENCE, WindField, turbulence_seed, turbulence_setting
+from uavsim.flight.environment import MILSPEC_TURBULENCE, WindField, turbulence_setting
+from uavsim.flight.fleet import jsbsim_seed
 from uavsim.runner import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -123,11 +124,11 @@ def test_turbulence_mapping_and_seeds():
     assert MILSPEC_TURBULENCE["light"] == (pytest.approx(15 * KT), 3)
     assert MILSPEC_TURBULENCE["moderate"] == (pytest.approx(30 * KT), 4)
     assert MILSPEC_TURBULENCE["severe"] == (pytest.approx(45 * KT), 6)
-    assert turbulence_setting("none", "dryden", 1, 1) is None
-    s = turbulence_setting("light", "tustin", 7, 3)
-    assert s.jsbsim_type == 4 and s.seed == turbulence_seed(7, 3)
-    seeds = {turbulence_seed(1, u) for u in range(1, 33)}
-    assert len(seeds) == 32 and turbulence_seed(1, 1) != turbulence_seed(2, 1)
+    assert turbulence_setting("none", "dryden") is None
+    s = turbulence_setting("light", "tustin")
+    assert s.jsbsim_type == 4 and s.severity == 3
+    seeds = {jsbsim_seed(1, u) for u in range(1, 33)}
+    assert len(seeds) == 32 and jsbsim_seed(1, 1) != jsbsim_seed(2, 1)
 
 
 # ----------------------------------------------------------------------------- airframe in wind
@@ -286,3 +287,39 @@ def test_crosswind_leg_is_flown_with_the_analytic_crab_angle():
     assert np.mean(d) == pytest.approx(np.mean(expect), abs=math.radians(1.0))
     assert np.mean(d) > math.radians(12.0)
     assert max(xt) < 10.0  # on the track (the first leg runs along y = 0)
+
+
+def test_one_jsbsim_seed_per_aircraft_shared_by_turbulence_and_sensors():
+    from uavsim.flight.fleet import Fleet
+
+    sc = load_scenario(
+        ROUTE, {"environment.turbulence": "light", "sensors.profile": "tactical", "duration_s": 2.0}
+    )
+    fleet = Fleet(sc, seed=11)
+    for uid, m in fleet.members.items():
+        assert m.airframe.get_property("simulation/randomseed") == jsbsim_seed(11, uid)
+    af = next(iter(fleet.members.values())).airframe
+    af.set_random_seed(jsbsim_seed(11, 1))  # the same seed again: allowed
+    with pytest.raises(Exception, match="already"):
+        af.set_random_seed(jsbsim_seed(11, 1) + 1)
+    # the sensors' set-up no longer re-seeds JSBSim
+    from uavsim.flight.navigation import setup_navigation
+
+    setup_navigation(sc, fleet, 11)
+    for uid, m in fleet.members.items():
+        assert m.airframe.get_property("simulation/randomseed") == jsbsim_seed(11, uid)
+
+
+def test_still_air_leaves_the_jsbsim_seed_alone():
+    from uavsim.flight.fleet import Fleet
+
+    for m in Fleet(load_scenario(ROUTE, {"duration_s": 2.0})).members.values():
+        assert m.airframe._random_seed is None
+
+
+def test_wind_steady_after_ramp_and_gusts():
+    assert WindField(_env(wind_speed_mps=5.0)).steady_after_s == 10.0
+    g = {"start_s": 30.0, "duration_s": 4.0, "amplitude_mps": 3.0}
+    assert WindField(_env(wind_speed_mps=5.0, gusts=[g])).steady_after_s == 34.0
+    p = {"kind": "power", "reference_height_m": 10, "exponent": 0.2}
+    assert WindField(_env(wind_speed_mps=5.0, wind_profile=p)).steady_after_s == math.inf

@@ -354,6 +354,7 @@ class Airframe:
         self._wind_nodes: tuple[Any, Any, Any] | None = None
         self._wind_set_nodes: tuple[Any, Any, Any] | None = None
         self._wind_last: tuple[float, float, float] | None = None
+        self._random_seed: int | None = None
 
         _silence_jsbsim()
         fdm = jsbsim.FGFDMExec(str(AIRCRAFT_DIR))
@@ -597,8 +598,27 @@ class Airframe:
         nodes[1].set_double_value(east_mps * M_TO_FT)
         nodes[2].set_double_value(-up_mps * M_TO_FT)
 
-    def set_turbulence(self, jsbsim_type: int, w20_mps: float, severity: int, seed: int) -> None:
+    def set_random_seed(self, seed: int) -> None:
+        """Seed JSBSim's generator (``simulation/randomseed``), once, after :meth:`trim`.
+
+        The one writer of the seed: the generator feeds the turbulence (:meth:`set_turbulence`)
+        and the inner-loop sensor noise alike, so the same seed gives the same noise in both.
+
+        Raises
+        ------
+        AirframeError
+            If a different seed was already set.
+        """
+        seed = int(seed)
+        if self._random_seed is not None and self._random_seed != seed:
+            raise AirframeError(f"{self.type_name}: JSBSim's random seed is already {self._random_seed}")
+        self._random_seed = seed
+        self._fdm["simulation/randomseed"] = seed
+
+    def set_turbulence(self, jsbsim_type: int, w20_mps: float, severity: int) -> None:
         """Switch on JSBSim's Milspec turbulence (``atmosphere/turb-type`` 3 Dryden, 4 Tustin).
+
+        Its noise comes from JSBSim's generator: seed it with :meth:`set_random_seed`.
 
         Parameters
         ----------
@@ -608,12 +628,8 @@ class Airframe:
             Wind speed at 20 ft [m/s], the MIL-F-8785C low-altitude intensity.
         severity : int
             Probability-of-exceedance index 0-7 (``atmosphere/turbulence/milspec/severity``).
-        seed : int
-            ``simulation/randomseed``: JSBSim's turbulence noise restarts from it, so the same
-            seed gives the same turbulence.
         """
         fdm = self._fdm
-        fdm["simulation/randomseed"] = int(seed)
         fdm["atmosphere/turb-type"] = int(jsbsim_type)
         fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = w20_mps * M_TO_FT
         fdm["atmosphere/turbulence/milspec/severity"] = int(severity)

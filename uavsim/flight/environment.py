@@ -47,10 +47,6 @@ JSBSIM_TURB_TYPE = {"dryden": 3, "tustin": 4}
 #: in still air, and a step of the full wind would jump the airspeed by the wind speed.
 WIND_RAMP_S = 10.0
 
-#: Spawn-key tag of the per-aircraft turbulence streams (keeps them apart from other streams
-#: spawned from the run's SeedSequence).
-TURBULENCE_STREAM_TAG = 0x7EA1A1
-
 
 @dataclass(frozen=True)
 class TurbulenceSetting:
@@ -64,27 +60,19 @@ class TurbulenceSetting:
         Wind speed at 20 ft [m/s] (low-altitude intensity).
     severity : int
         Probability-of-exceedance index 0-7 (medium / high altitude intensity).
-    seed : int
-        ``simulation/randomseed`` of this aircraft's JSBSim instance.
+
+    Notes
+    -----
+    The noise comes from JSBSim's generator, seeded once per aircraft by the fleet
+    (:func:`uavsim.flight.fleet.jsbsim_seed`), the one owner of ``simulation/randomseed``.
     """
 
     jsbsim_type: int
     w20_mps: float
     severity: int
-    seed: int
 
 
-def turbulence_seed(run_seed: int, uav_id: int) -> int:
-    """The JSBSim random seed of aircraft ``uav_id``: its own stream of the run's SeedSequence.
-
-    Drawn from ``SeedSequence(run_seed, spawn_key=(tag, uav_id))`` so that it consumes nothing
-    from the run's Generator and stays the same whichever other aircraft exist.
-    """
-    ss = np.random.SeedSequence(int(run_seed), spawn_key=(TURBULENCE_STREAM_TAG, int(uav_id)))
-    return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
-
-
-def turbulence_setting(level: str, model: str, run_seed: int, uav_id: int) -> TurbulenceSetting | None:
+def turbulence_setting(level: str, model: str) -> TurbulenceSetting | None:
     """JSBSim turbulence parameters for a MIL-F-8785C ``level``, or None for ``"none"``.
 
     Raises
@@ -99,7 +87,7 @@ def turbulence_setting(level: str, model: str, run_seed: int, uav_id: int) -> Tu
     if level == "none":
         return None
     w20, sev = MILSPEC_TURBULENCE[level]
-    return TurbulenceSetting(JSBSIM_TURB_TYPE[model], w20, sev, turbulence_seed(run_seed, uav_id))
+    return TurbulenceSetting(JSBSIM_TURB_TYPE[model], w20, sev)
 
 
 def from_direction_to_enu(from_deg: float) -> tuple[float, float]:
@@ -160,6 +148,12 @@ class WindField:
                 )
             )
         self._gusts = tuple(gusts)
+        #: From this sim time [s] on the wind is the same everywhere and at every later time
+        #: (uniform profile, ramp over, every gust ended), so it need not be set again; inf when
+        #: the profile makes it depend on height.
+        self.steady_after_s = (
+            max([WIND_RAMP_S] + [g.t0 + g.dur for g in self._gusts]) if self._kind == "uniform" else math.inf
+        )
 
     def profile_factor(self, h_agl_m: float) -> float:
         """Wind speed at height ``h_agl_m`` [m] as a multiple of ``wind_speed_mps``."""
@@ -247,6 +241,5 @@ __all__ = [
     "TurbulenceSetting",
     "WindField",
     "from_direction_to_enu",
-    "turbulence_seed",
     "turbulence_setting",
 ]

@@ -32,6 +32,29 @@ LOITER_RADIUS_M = 600.0
 #: Tracking statistics skip the first seconds of a run (capture transients).
 TRACKING_SETTLE_S = 30.0
 
+#: Spawn-key tag of the per-aircraft JSBSim seeds (keeps them apart from other streams spawned
+#: from the run's SeedSequence; the value of the former turbulence-only stream, so runs with
+#: turbulence and no [sensors] keep their noise).
+JSBSIM_STREAM_TAG = 0x7EA1A1
+
+
+def jsbsim_seed(run_seed: int, uav_id: int) -> int:
+    """The one ``simulation/randomseed`` of aircraft ``uav_id``'s JSBSim instance.
+
+    Drawn once from the aircraft's own child ``SeedSequence(run_seed, spawn_key=(tag, uav_id))``,
+    so that it consumes nothing from the run's Generator and stays the same whichever other
+    aircraft exist. JSBSim's generator feeds both the Milspec turbulence
+    (``[environment]``) and the inner-loop sensor noise (``[sensors]``); the fleet sets it
+    once after the trim, before the first flown step, and nothing else writes it.
+
+    Returns
+    -------
+    int
+        A seed in [0, 2^31).
+    """
+    ss = np.random.SeedSequence(int(run_seed), spawn_key=(JSBSIM_STREAM_TAG, int(uav_id)))
+    return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
+
 
 @dataclass
 class TrackingStats:
@@ -152,7 +175,8 @@ class Fleet:
     scenario : Scenario
         The validated scenario.
     seed : int, optional
-        The run's seed (default: the scenario's); seeds each aircraft's turbulence stream.
+        The run's seed (default: the scenario's); seeds each aircraft's JSBSim generator
+        (:func:`jsbsim_seed`: turbulence and inner-loop sensor noise).
 
     Attributes
     ----------
@@ -166,6 +190,8 @@ class Fleet:
         self.seed = scenario.seed if seed is None else int(seed)
         env = scenario.section("environment")
         self.wind: WindField | None = None if env is None else WindField(env)
+        #: True once the wind is steady and written to every aircraft (then step() skips it).
+        self._wind_steady = False
         self.dt_s = scenario.dt_s
         self.n_block = scenario.steps_per_guidance
         self.guidance_dt_s = self.n_block * self.dt_s
@@ -192,11 +218,14 @@ class Fleet:
             af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
         except TrimError as exc:  # an initial state the airframe cannot fly is a scenario mistake
             raise ScenarioError(f"{self.scenario.path.name}: aircraft id {spec.id}: {exc}") from None
+        sc = self.scenario
+        if self.wind is not None or sc.section("sensors") is not None:  # JSBSim's noise is used
+            af.set_random_seed(jsbsim_seed(self.seed, spec.id))
         if self.wind is not None:
             env = self.wind.spec
-            turb = turbulence_setting(env.turbulence, env.turbulence_model, self.seed, spec.id)
+            turb = turbulence_setting(env.turbulence, env.turbulence_model)
             if turb is not None:
-                af.set_turbulence(turb.jsbsim_type, turb.w20_mps, turb.severity, turb.seed)
+                af.set_turbulence(turb.jsbsim_type, turb.w20_mps, turb.severity)
         ap = Autopilot.for_airframe(af)
         if models is not None and models.aerodynamics == "post_stall":  # floor >= 1.25 x 1-g stall
             g = ap.gains
@@ -255,6 +284,8 @@ class Fleet:
         wind = self.wind
         for uid, m in self.members.items():
             prev = m.state
+        if wind is not None and self._wind_steady:
+            wind = None  # steady: held by every airframe since the last write
             if prev.status != "ok":  # not m.alive, without the property call
                 continue
             af = m.airframe
@@ -272,6 +303,8 @@ class Fleet:
                 ended.append((uid, st.status))
         self.t_s += self.guidance_dt_s
         return ended
+        if wind is not None and self.t_s >= wind.steady_after_s:
+            self._wind_steady = True
 
     def mark(self, uid: int, status: str, reason: str) -> None:
         """End aircraft ``uid`` for a non-physical reason (shot down, returned home)."""

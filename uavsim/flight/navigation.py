@@ -40,7 +40,6 @@ from uavsim.flight.sensors import (
     aircraft_streams,
     gm_coefficients,
     inner_loop_biases,
-    jsbsim_seed,
     resolve,
 )
 
@@ -451,8 +450,9 @@ def setup_navigation(sc: Any, fleet: Any, seed: int) -> dict[str, Any] | None:
 
     Draws one stream per aircraft from ``SeedSequence(seed)`` (see
     :func:`uavsim.flight.sensors.aircraft_streams`), switches the JSBSim inner-loop sensors on
-    when the profile asks for them (seeding JSBSim's generator from the aircraft's stream and
-    writing its turn-on biases), and gives each aircraft a :class:`KalmanNavigator` (or the
+    when the profile asks for them (writing their turn-on biases; JSBSim's generator, which draws
+    their noise, was seeded once per aircraft by the fleet, :func:`uavsim.flight.fleet.jsbsim_seed`),
+    and gives each aircraft a :class:`KalmanNavigator` (or the
     identity when every navigation error is zero). Returns the resolved parameters as a dict
     (for the summary) or None.
     """
@@ -467,7 +467,6 @@ def setup_navigation(sc: Any, fleet: Any, seed: int) -> dict[str, Any] | None:
         rng = streams[uid]
         af = m.airframe
         if params.imu_inner_loop:
-            af.set_property("simulation/randomseed", jsbsim_seed(rng))
             for prop, value in inner_loop_biases(params, rng).items():
                 af.set_property(prop, value)
             af.set_property("sensors/active", 1.0)

@@ -140,11 +140,6 @@ def aircraft_streams(seed_seq: np.random.SeedSequence, ids: list[int]) -> dict[i
     return out
 
 
-def jsbsim_seed(rng: np.random.Generator) -> int:
-    """A seed for JSBSim's own generator (``simulation/randomseed``), drawn from ``rng``."""
-    return int(rng.integers(1, 2**31 - 1))
-
-
 class Normals:
     """Standard normal draws from ``rng``, handed out as plain floats from a pre-drawn block.
 
