@@ -236,14 +236,23 @@ def test_route_demo_wind_8_directions_light_turbulence(light_runs):
         assert s["environment"]["turbulence"] == "light" and s["environment"]["wind_from_deg"] == d
 
 
-@pytest.mark.xfail(
-    reason="airspeed RMS in light MIL-spec turbulence at 2000 m measures 2.2-3.1 m/s (gust "
-    "response of the air-relative speed), above the issue's 2.5 m/s",
-    strict=False,
-)
 def test_route_demo_airspeed_rms_light_turbulence(light_runs):
+    # True airspeed (air-relative, gusts included) minus the shaped command, straight legs:
+    # 1.2-1.6 m/s worst per direction with the air-mass couplings (2.0-2.5 without them).
     for d, s in light_runs.items():
         assert _worst(s, "airspeed_rms_mps") <= 2.5, d
+
+
+def test_speed_couplings_only_in_moving_air():
+    from uavsim.flight.fleet import Fleet
+    from uavsim.flight.guidance import AIR_MASS_GAINS
+
+    still = Fleet(load_scenario(ROUTE, {"duration_s": 2.0}))
+    windy = Fleet(load_scenario(ROUTE, {"duration_s": 2.0, "environment.wind_speed_mps": 5.0}))
+    for m in still.members.values():  # zero: still air flies bit-identically
+        assert all(getattr(m.autopilot.gains, k) == 0.0 for k in AIR_MASS_GAINS)
+    for m in windy.members.values():
+        assert all(getattr(m.autopilot.gains, k) == v for k, v in AIR_MASS_GAINS.items())
 
 
 def test_route_demo_moderate_turbulence_no_loss():

@@ -23,7 +23,7 @@ from uavsim.core.scenario import AircraftSpec, Scenario, ScenarioError
 from uavsim.core.state import Commands, UAVState
 from uavsim.flight.airframe import POST_STALL_SPEED_FLOOR_FACTOR, Airframe, TrimError
 from uavsim.flight.environment import WindField, turbulence_setting
-from uavsim.flight.guidance import Autopilot, RouteTracker
+from uavsim.flight.guidance import AIR_MASS_GAINS, Autopilot, RouteTracker
 from uavsim.flight.navigation import FleetNavigation, Navigator
 
 #: Radius of the orbit an aircraft flies at the end of an open route it must hold at [m].
@@ -227,6 +227,8 @@ class Fleet:
             if turb is not None:
                 af.set_turbulence(turb.jsbsim_type, turb.w20_mps, turb.severity)
         ap = Autopilot.for_airframe(af)
+        if self.wind is not None:  # moving air: the speed loop's gust couplings (guidance.py)
+            ap.gains = replace(ap.gains, **AIR_MASS_GAINS)
         if models is not None and models.aerodynamics == "post_stall":  # floor >= 1.25 x 1-g stall
             g = ap.gains
             if g.min_speed_stall_factor < POST_STALL_SPEED_FLOOR_FACTOR:
@@ -282,10 +284,10 @@ class Fleet:
         n = self.n_block
         sqrt = math.sqrt
         wind = self.wind
-        for uid, m in self.members.items():
-            prev = m.state
         if wind is not None and self._wind_steady:
             wind = None  # steady: held by every airframe since the last write
+        for uid, m in self.members.items():
+            prev = m.state
             if prev.status != "ok":  # not m.alive, without the property call
                 continue
             af = m.airframe
@@ -301,10 +303,10 @@ class Fleet:
                 m.end_reason = m.end_reason or af.crash_reason
                 m.end_time_s = st.t_s
                 ended.append((uid, st.status))
-        self.t_s += self.guidance_dt_s
-        return ended
         if wind is not None and self.t_s >= wind.steady_after_s:
             self._wind_steady = True
+        self.t_s += self.guidance_dt_s
+        return ended
 
     def mark(self, uid: int, status: str, reason: str) -> None:
         """End aircraft ``uid`` for a non-physical reason (shot down, returned home)."""

@@ -9,7 +9,9 @@ Loop structure (one :class:`Autopilot` per UAV, run at the guidance rate, 10-50 
   -> normal-overload command with the turn compensation ``nz = cos(gamma) / cos(phi)`` and an
   altitude integrator;
 * speed: airspeed error -> throttle increment added to the trim throttle (PI with anti-windup)
-  plus climb-power and acceleration feed-forwards.
+  plus climb-power and acceleration feed-forwards; in moving air (:data:`AIR_MASS_GAINS`, on
+  with an ``[environment]`` section) also a TECS-like coupling: airspeed error into the
+  flight-path command, and throttle terms on the airspeed rate and the sensed vertical wind.
 
 The altitude and airspeed commands are first shaped into references the airframe can follow
 (rate limits on climb and acceleration; their rates are the feed-forwards), and the bank and
@@ -32,6 +34,7 @@ from math import asin as _asin
 from math import atan as _atan
 from math import cos as _cos
 from math import isfinite as _isfinite
+from math import sin as _sin
 from math import sqrt as _sqrt
 from typing import Any
 
@@ -45,6 +48,17 @@ _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 _TWO_OVER_PI = 2.0 / math.pi
 _MIN_BANK_RAD = math.radians(5.0)
+
+#: Speed-loop couplings used in moving air (:class:`uavsim.flight.fleet.Fleet` applies them to
+#: every autopilot when the scenario has an ``[environment]`` section; they are zero in the
+#: defaults so still-air runs stay bit-identical). Chosen on route_demo in 10 m/s wind and light
+#: MIL-F-8785C turbulence (worst airspeed RMS 2.9 -> 1.6 m/s, altitude RMS 0.4 -> 4.4 m over 8
+#: wind directions); see ``aircraft/README.md`` "Speed hold in moving air".
+AIR_MASS_GAINS: dict[str, float] = {
+    "k_speed_gamma_per_mps": 0.02,  # 1.15 deg of flight path per m/s
+    "k_updraft_throttle_per_mps": 0.07,  # ~ m g / (V dT/dthrottle) at 40 m/s, 2000 m
+    "k_vdot_throttle_per_mps2": 0.3,
+}
 
 
 @dataclass
@@ -114,6 +128,19 @@ class GuidanceGains:
     min_speed_stall_factor : float
         Airspeed commands are floored at this multiple of the 1-g stall speed (as true
         airspeed at the current altitude) [-]; 0 disables the floor.
+    k_speed_gamma_per_mps : float
+        Flight-path command per airspeed excess over the reference: too fast
+        climbs, too slow dives, trading height for speed as a TECS energy-distribution loop
+        does (the throttle alone is too slow and saturates against MIL-spec gusts) [rad s/m].
+    k_updraft_throttle_per_mps : float
+        Throttle decrement per m/s of sensed vertical wind (inertial climb rate minus the
+        air-relative one, ``V sin(gamma_air)`` from attitude, alpha and beta): holding height
+        in an updraft is a descent through the air, which feeds the airspeed [1/(m/s)].
+    k_vdot_throttle_per_mps2 : float
+        Throttle decrement per m/s^2 of filtered airspeed rate (kinetic-energy-rate damping,
+        the TECS throttle path's rate term) [s^2/m].
+    air_filter_tau_s : float
+        Time constant of the first-order filters on the airspeed rate and the vertical wind [s].
     """
 
     k_xtrack_per_m: float = 0.012
@@ -145,6 +172,10 @@ class GuidanceGains:
     alpha_protect_rad: float = math.radians(11.0)
     k_alpha_protect_g_per_rad: float = 10.0
     min_speed_stall_factor: float = 1.2
+    k_speed_gamma_per_mps: float = 0.0
+    k_updraft_throttle_per_mps: float = 0.0
+    k_vdot_throttle_per_mps2: float = 0.0
+    air_filter_tau_s: float = 0.5
 
     @classmethod
     def from_mapping(cls, guidance: Mapping[str, Any] | None = None, meta: Any = None) -> GuidanceGains:
@@ -205,6 +236,11 @@ class GuidanceGains:
             raise ValueError("climb_ref_fraction must be in (0, 1]")
         if self.stall_speed_eas_mps < 0.0 or not (0.0 < self.stall_nz_margin <= 1.0):
             raise ValueError("need stall_speed_eas_mps >= 0 and 0 < stall_nz_margin <= 1")
+        for name in ("k_speed_gamma_per_mps", "k_updraft_throttle_per_mps", "k_vdot_throttle_per_mps2"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"guidance gain {name} must be >= 0")
+        if self.air_filter_tau_s <= 0.0:
+            raise ValueError("air_filter_tau_s must be positive")
 
 
 class Autopilot:
@@ -268,6 +304,9 @@ class Autopilot:
         self._i_bank = 0.0
         self._i_alt = 0.0
         self._i_speed = 0.0
+        self._v_prev = math.nan
+        self._vdot_f = 0.0
+        self._wg_f = 0.0
         self.last_course_cmd_rad = 0.0
         self.last_bank_cmd_rad = 0.0
         self.h_ref_m = math.nan
@@ -447,6 +486,8 @@ class Autopilot:
             cos_phi = self._cos_phi_floor
         nz_offset = self.nz_offset_g
         i_alt = self._i_alt
+        if g.k_speed_gamma_per_mps != 0.0:  # too fast: climb; too slow: dive (energy trade)
+            gamma_c += g.k_speed_gamma_per_mps * (v_tas - v_ref)
         nz_c = (
             nz_offset
             + _cos(gamma_c) / cos_phi
@@ -475,6 +516,8 @@ class Autopilot:
             + g.k_climb_throttle_per_mps * hdot_c
             + g.k_accel_throttle_per_mps2 * accel_ff
         )
+        if g.k_vdot_throttle_per_mps2 != 0.0 or g.k_updraft_throttle_per_mps != 0.0:
+            thr_c += self._air_energy_terms(s, dt_s)
         thr = 1.0 if thr_c > 1.0 else (0.0 if thr_c < 0.0 else thr_c)
         if thr == thr_c or (thr_c - thr) * e_v < 0.0:
             iv = i_speed + g.ki_speed_per_m * e_v * dt_s
@@ -484,6 +527,27 @@ class Autopilot:
         self.last_course_cmd_rad = chi_c
         self.last_bank_cmd_rad = phi_c
         return Commands(nz, p_c, thr)
+
+    def _air_energy_terms(self, s: UAVState, dt_s: float) -> float:
+        """Throttle increment from the filtered airspeed rate and vertical wind (moving air only)."""
+        g = self._gains
+        a = dt_s / (g.air_filter_tau_s + dt_s)
+        v = s.airspeed_mps
+        vp = self._v_prev
+        self._v_prev = v
+        if vp == vp:  # not the first call
+            self._vdot_f += a * ((v - vp) / dt_s - self._vdot_f)
+        # Vertical wind = inertial climb rate - air-relative climb rate V sin(gamma_air), with
+        # the air-relative flight path from attitude and the air data (alpha, beta).
+        a_, b_, p_, t_ = s.alpha_rad, s.beta_rad, s.roll_rad, s.pitch_rad
+        sa, ca = _sin(a_), _cos(a_)
+        sb, cb = _sin(b_), _cos(b_)
+        sp, cp = _sin(p_), _cos(p_)
+        st, ct = _sin(t_), _cos(t_)
+        sg_air = ca * cb * st - (sp * sb + cp * sa * cb) * ct
+        wg = float(s.vel_enu_mps[2]) - v * sg_air
+        self._wg_f += a * (wg - self._wg_f)
+        return -g.k_vdot_throttle_per_mps2 * self._vdot_f - g.k_updraft_throttle_per_mps * self._wg_f
 
 
 def line_geometry(pos_enu_m, a_enu_m, b_enu_m) -> tuple[float, float]:
