@@ -150,3 +150,35 @@ def test_post_stall_raises_the_speed_floor_to_1_25_stall():
         for _ in range(400):
             m.autopilot.hold(st, 0.0, float(st.pos_enu_m[2]), 5.0, 0.05)
         assert m.autopilot.v_ref_mps >= 1.25 * v_stall_tas - 1e-9
+
+
+def _steady_idle_thrust_n(typ: str, v_mps: float, post_stall: bool) -> tuple[float, float]:
+    """Propeller thrust [N] and weight [N] at the idle lever once the rotor has spun down,
+    airspeed held at ``v_mps`` by diving (nz on the airspeed error and its rate), 2300 m."""
+    af = Airframe(typ, Origin(40.1, 98.4, 0.0))
+    af.set_models(post_stall=post_stall)
+    af.trim(np.array([0.0, 0.0, 2300.0]), 0.0, v_mps)
+    v_prev = v_mps
+    for _ in range(500):  # 25 s: the rotor (0.06 / 0.09 kg m2) takes ~10 s to settle
+        v = af.state().airspeed_mps
+        nz = af.trim_nz_g + 0.06 * (v - v_mps) + 0.15 * (v - v_prev) / 0.05
+        v_prev = v
+        af.set_commands(Commands(nz_g=nz, roll_rate_rps=0.0, throttle=0.0))
+        af.run(6)
+    assert af.state().airspeed_mps == pytest.approx(v_mps, abs=0.5)
+    lbf = 4.4482216
+    return af.get_property("propulsion/engine/thrust-lbs") * lbf, af.get_property("inertia/weight-lbs") * lbf
+
+
+@pytest.mark.parametrize("typ", ["ew_uav", "strike_uav"])
+def test_idle_thrust_near_zero_with_the_envelope_model(typ):
+    # Envelope model (aerodynamics = "post_stall"): idle stop 0.03 of plate. Steady idle thrust
+    # within +0.5 % of the weight at the slow end of the band (35 m/s) and a windmilling drag,
+    # at most 2 % of the weight, at cruise (45 m/s) (aircraft/README.md, section 7).
+    t_slow, w = _steady_idle_thrust_n(typ, 35.0, True)
+    t_cruise, _ = _steady_idle_thrust_n(typ, 45.0, True)
+    assert abs(t_slow) <= 0.005 * w
+    assert -0.02 * w <= t_cruise < 0.0
+    # the default idle stop (0.12) leaves a forward idle thrust at the slow end
+    t_default, _ = _steady_idle_thrust_n(typ, 35.0, False)
+    assert t_default > t_slow + 5.0

@@ -35,6 +35,9 @@
   <property value="20.0">ap/gains/qbar-ref-psf</property>
   <property value="0.90">ap/gains/mixture-thi-norm</property>
   <property value="0.12">ap/gains/throttle-idle</property>
+  <!-- Idle stop of the envelope model (ap/post-stall = 1); a property of the engine's
+       carburettor, not a tuning gain (aircraft/README.md, section 7). -->
+  <property value="0.03">ap/gains/throttle-idle-envelope</property>
 
   <!-- Model switches (written by uavsim.flight.airframe from the scenario's [airframe_model];
        0 = today's models, so a scenario without the section flies bit-identically):
@@ -392,13 +395,22 @@
       </test>
     </switch>
     <!-- Idle stop: lever 0 opens the throttle plate to ap/gains/throttle-idle so the engine
-         keeps running (and JSBSim's trim can explore the whole lever range). -->
+         keeps running (and JSBSim's trim can explore the whole lever range). With the
+         post-stall / envelope model (ap/post-stall = 1) the stop is the lower
+         ap/gains/throttle-idle-envelope, which makes the idle thrust about zero across the
+         speed band (the windmilling propeller then drags at cruise; aircraft/README.md). -->
+    <switch name="ap/throttle-idle-select">
+      <default value="ap/gains/throttle-idle"/>
+      <test value="ap/gains/throttle-idle-envelope">
+        ap/post-stall GT 0.5
+      </test>
+    </switch>
     <fcs_function name="ap/throttle-plate-norm">
       <function>
         <sum>
-          <property>ap/gains/throttle-idle</property>
+          <property>ap/throttle-idle-select</property>
           <product>
-            <difference> <value>1.0</value> <property>ap/gains/throttle-idle</property> </difference>
+            <difference> <value>1.0</value> <property>ap/throttle-idle-select</property> </difference>
             <property>ap/throttle-pos-select-norm</property>
           </product>
         </sum>
