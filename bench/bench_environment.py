@@ -6,19 +6,23 @@
     JSBSim's Milspec model, the wind set in every aircraft every guidance block) and
     ``[airframe_model]`` (servo actuators, post-stall aerodynamics, alpha limiter).
 
-The two runs alternate ``--repeat`` times in one process and the best of each is kept.
+The two runs alternate ``--repeat`` times in one process (in the order a b, b a, a b, ...).
 Prints the sim-seconds flown per CPU-second of this process after set-up (a shared machine's
-load inflates wall time far more than CPU time) of each and ``throughput ratio b/a : X`` (goal: b at
-most 10 % slower, X >= 0.90). Note that (a) also evaluates the switched-off servo and
-post-stall components (they always run in the FCS / aerodynamics), so their cost relative to
-the build before them is part of both. Run::
+load inflates wall time far more than CPU time) of each, the ratio of the bests, and
+``throughput ratio b/a : X``, the median over the adjacent (a, b) pairs: on a loaded machine
+the load drifts between runs (the best-of ratio moved between 0.79 and 1.10 in one hour on
+2 shared cores), and a pair measured back to back sees nearly the same load (goal: b at most
+10 % slower, X >= 0.90). Note that (a) also evaluates the switched-off servo and post-stall
+components (they always run in the FCS / aerodynamics), so their cost relative to the build
+before them is part of both. Run::
 
-    python bench/bench_environment.py [--sim-s 60] [--repeat 3]
+    python bench/bench_environment.py [--sim-s 30] [--repeat 7]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -52,17 +56,26 @@ def one(sim_s: float, environment: bool) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sim-s", type=float, default=60.0)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sim-s", type=float, default=30.0)
+    ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
-    a = b = 0.0
-    for _ in range(args.repeat):
-        a = max(a, one(args.sim_s, False))
-        b = max(b, one(args.sim_s, True))
-    print(f"32 aircraft, {args.sim_s:.0f} s of sim, best of {args.repeat}")
-    print(f"(a) still air                      : {a:8.2f} sim-s per CPU-s")
-    print(f"(b) wind + light turbulence + servos: {b:7.2f} sim-s per CPU-s")
-    print(f"throughput ratio b/a : {b / a:.3f}")
+    pairs: list[tuple[float, float]] = []
+    for i in range(args.repeat):
+        if i % 2 == 0:
+            a = one(args.sim_s, False)
+            b = one(args.sim_s, True)
+        else:
+            b = one(args.sim_s, True)
+            a = one(args.sim_s, False)
+        pairs.append((a, b))
+    best_a = max(a for a, _ in pairs)
+    best_b = max(b for _, b in pairs)
+    ratios = sorted(b / a for a, b in pairs)
+    print(f"32 aircraft, {args.sim_s:.0f} s of sim, {args.repeat} pairs")
+    print(f"(a) still air                      : {best_a:8.2f} sim-s per CPU-s (best)")
+    print(f"(b) wind + light turbulence + servos: {best_b:7.2f} sim-s per CPU-s (best)")
+    print(f"pair ratios b/a: {' '.join(f'{r:.3f}' for r in ratios)}; of the bests {best_b / best_a:.3f}")
+    print(f"throughput ratio b/a : {statistics.median(ratios):.3f}")
 
 
 if __name__ == "__main__":

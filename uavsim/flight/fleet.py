@@ -58,7 +58,13 @@ def jsbsim_seed(run_seed: int, uav_id: int) -> int:
 
 @dataclass
 class TrackingStats:
-    """Running sums for the route-tracking RMS figures, on straight legs only [m, m, m/s]."""
+    """Running sums for the route-tracking RMS figures, on straight legs only [m, m, m/s].
+
+    The airspeed error is the true airspeed (relative to the air, gusts and turbulence
+    included: what a pitot senses and the speed loop flies on) minus the shaped airspeed
+    reference; why this metric and what part of it no controller can remove is in
+    ``aircraft/README.md``, "Speed hold in moving air".
+    """
 
     n: int = 0
     xt2: float = 0.0
