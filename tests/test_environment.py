@@ -238,7 +238,7 @@ def test_route_demo_wind_8_directions_light_turbulence(light_runs):
 
 def test_route_demo_airspeed_rms_light_turbulence(light_runs):
     # True airspeed (air-relative, gusts included) minus the shaped command, straight legs:
-    # 1.2-1.6 m/s worst per direction with the air-mass couplings (2.0-2.5 without them).
+    # 1.2-1.9 m/s worst per direction with the air-mass couplings (2.2-2.9 without them).
     for d, s in light_runs.items():
         assert _worst(s, "airspeed_rms_mps") <= 2.5, d
 

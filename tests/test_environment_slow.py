@@ -52,12 +52,27 @@ def test_formation_demo_light_turbulence_keeps_geometry():
     s = run_scenario(
         ROOT / "scenarios" / "formation_demo.toml", overrides={f"environment.{k}": v for k, v in WIND.items()}
     )
-    assert all(u["status"] == "ok" for u in s["uavs"])
-    for name, f in s["formation"].items():
-        assert f["assembly_time_s"] is not None and f["assembly_time_s"] <= 600.0, name
-        assert f["rms_slot_error_m"] <= 8.0, name
-        assert f["rms_slot_error_turns_m"] <= 20.0, name
-        assert f["separation_events"] == 0, name
+    # formation_demo scripts two losses (member 6 at 1000 s, leader 1 at 1150 s): "lost", not crashed
+    assert all(u["status"] in ("ok", "lost") for u in s["uavs"]), [u.get("end_reason") for u in s["uavs"]]
+    assert all("scripted" in u["end_reason"] for u in s["uavs"] if u["status"] == "lost")
+    f = s["formation"]  # one formation block (the summary's shape)
+    print(
+        "formation in light turbulence:",
+        {
+            k: f[k]
+            for k in (
+                "assembly_time_s",
+                "rms_slot_error_m",
+                "rms_slot_error_turns_m",
+                "separation_events",
+                "min_separation_m",
+            )
+        },
+    )
+    assert f["assembly_time_s"] is not None and f["assembly_time_s"] <= 600.0
+    assert f["rms_slot_error_m"] <= 8.0
+    assert f["rms_slot_error_turns_m"] <= 20.0
+    assert f["separation_events"] == 0
 
 
 def test_mini_raid_two_strikers_per_target_arrival_spread_from_mcap(tmp_path):

@@ -52,10 +52,10 @@ _MIN_BANK_RAD = math.radians(5.0)
 #: Speed-loop couplings used in moving air (:class:`uavsim.flight.fleet.Fleet` applies them to
 #: every autopilot when the scenario has an ``[environment]`` section; they are zero in the
 #: defaults so still-air runs stay bit-identical). Chosen on route_demo in 10 m/s wind and light
-#: MIL-F-8785C turbulence (worst airspeed RMS 2.9 -> 1.6 m/s, altitude RMS 0.4 -> 4.4 m over 8
+#: MIL-F-8785C turbulence (worst airspeed RMS 2.9 -> 1.9 m/s, altitude RMS 0.4 -> 1.9 m over 8
 #: wind directions); see ``aircraft/README.md`` "Speed hold in moving air".
 AIR_MASS_GAINS: dict[str, float] = {
-    "k_speed_gamma_per_mps": 0.02,  # 1.15 deg of flight path per m/s
+    "k_speed_gamma_per_mps": 0.01,  # 0.57 deg of flight path per m/s (0.02: 1.6 m/s but 4.4 m)
     "k_updraft_throttle_per_mps": 0.07,  # ~ m g / (V dT/dthrottle) at 40 m/s, 2000 m
     "k_vdot_throttle_per_mps2": 0.3,
 }
