@@ -23,7 +23,7 @@ from uavsim.core.scenario import AircraftSpec, Scenario, ScenarioError
 from uavsim.core.state import Commands, UAVState
 from uavsim.flight.airframe import POST_STALL_SPEED_FLOOR_FACTOR, Airframe, TrimError
 from uavsim.flight.environment import WindField, turbulence_setting
-from uavsim.flight.guidance import Autopilot, RouteTracker
+from uavsim.flight.guidance import AIR_MASS_GAINS, Autopilot, RouteTracker
 from uavsim.flight.navigation import FleetNavigation, Navigator
 
 #: Radius of the orbit an aircraft flies at the end of an open route it must hold at [m].
@@ -32,10 +32,39 @@ LOITER_RADIUS_M = 600.0
 #: Tracking statistics skip the first seconds of a run (capture transients).
 TRACKING_SETTLE_S = 30.0
 
+#: Spawn-key tag of the per-aircraft JSBSim seeds (keeps them apart from other streams spawned
+#: from the run's SeedSequence; the value of the former turbulence-only stream, so runs with
+#: turbulence and no [sensors] keep their noise).
+JSBSIM_STREAM_TAG = 0x7EA1A1
+
+
+def jsbsim_seed(run_seed: int, uav_id: int) -> int:
+    """The one ``simulation/randomseed`` of aircraft ``uav_id``'s JSBSim instance.
+
+    Drawn once from the aircraft's own child ``SeedSequence(run_seed, spawn_key=(tag, uav_id))``,
+    so that it consumes nothing from the run's Generator and stays the same whichever other
+    aircraft exist. JSBSim's generator feeds both the Milspec turbulence
+    (``[environment]``) and the inner-loop sensor noise (``[sensors]``); the fleet sets it
+    once after the trim, before the first flown step, and nothing else writes it.
+
+    Returns
+    -------
+    int
+        A seed in [0, 2^31).
+    """
+    ss = np.random.SeedSequence(int(run_seed), spawn_key=(JSBSIM_STREAM_TAG, int(uav_id)))
+    return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
+
 
 @dataclass
 class TrackingStats:
-    """Running sums for the route-tracking RMS figures, on straight legs only [m, m, m/s]."""
+    """Running sums for the route-tracking RMS figures, on straight legs only [m, m, m/s].
+
+    The airspeed error is the true airspeed (relative to the air, gusts and turbulence
+    included: what a pitot senses and the speed loop flies on) minus the shaped airspeed
+    reference; why this metric and what part of it no controller can remove is in
+    ``aircraft/README.md``, "Speed hold in moving air".
+    """
 
     n: int = 0
     xt2: float = 0.0
@@ -152,7 +181,8 @@ class Fleet:
     scenario : Scenario
         The validated scenario.
     seed : int, optional
-        The run's seed (default: the scenario's); seeds each aircraft's turbulence stream.
+        The run's seed (default: the scenario's); seeds each aircraft's JSBSim generator
+        (:func:`jsbsim_seed`: turbulence and inner-loop sensor noise).
 
     Attributes
     ----------
@@ -166,6 +196,8 @@ class Fleet:
         self.seed = scenario.seed if seed is None else int(seed)
         env = scenario.section("environment")
         self.wind: WindField | None = None if env is None else WindField(env)
+        #: True once the wind is steady and written to every aircraft (then step() skips it).
+        self._wind_steady = False
         self.dt_s = scenario.dt_s
         self.n_block = scenario.steps_per_guidance
         self.guidance_dt_s = self.n_block * self.dt_s
@@ -192,12 +224,17 @@ class Fleet:
             af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
         except TrimError as exc:  # an initial state the airframe cannot fly is a scenario mistake
             raise ScenarioError(f"{self.scenario.path.name}: aircraft id {spec.id}: {exc}") from None
+        sc = self.scenario
+        if self.wind is not None or sc.section("sensors") is not None:  # JSBSim's noise is used
+            af.set_random_seed(jsbsim_seed(self.seed, spec.id))
         if self.wind is not None:
             env = self.wind.spec
-            turb = turbulence_setting(env.turbulence, env.turbulence_model, self.seed, spec.id)
+            turb = turbulence_setting(env.turbulence, env.turbulence_model)
             if turb is not None:
-                af.set_turbulence(turb.jsbsim_type, turb.w20_mps, turb.severity, turb.seed)
+                af.set_turbulence(turb.jsbsim_type, turb.w20_mps, turb.severity)
         ap = Autopilot.for_airframe(af)
+        if self.wind is not None:  # moving air: the speed loop's gust couplings (guidance.py)
+            ap.gains = replace(ap.gains, **AIR_MASS_GAINS)
         if models is not None and models.aerodynamics == "post_stall":  # floor >= 1.25 x 1-g stall
             g = ap.gains
             if g.min_speed_stall_factor < POST_STALL_SPEED_FLOOR_FACTOR:
@@ -253,6 +290,8 @@ class Fleet:
         n = self.n_block
         sqrt = math.sqrt
         wind = self.wind
+        if wind is not None and self._wind_steady:
+            wind = None  # steady: held by every airframe since the last write
         for uid, m in self.members.items():
             prev = m.state
             if prev.status != "ok":  # not m.alive, without the property call
@@ -270,6 +309,8 @@ class Fleet:
                 m.end_reason = m.end_reason or af.crash_reason
                 m.end_time_s = st.t_s
                 ended.append((uid, st.status))
+        if wind is not None and self.t_s >= wind.steady_after_s:
+            self._wind_steady = True
         self.t_s += self.guidance_dt_s
         return ended
 
