@@ -23,7 +23,8 @@ TACTICAL = {"sensors.profile": "tactical"}
 _BUILT: list = []
 
 
-def _fly(monkeypatch, scenario: str):
+def _fly(monkeypatch, scenario, overrides=TACTICAL, out_dir=None):
+    """Run ``scenario`` (a shipped name or a Scenario); (summary, true slot RMS [m], true min separation [m])."""
     built = _BUILT
     built.clear()
     real = runner.build_controllers
@@ -57,7 +58,8 @@ def _fly(monkeypatch, scenario: str):
             true = np.array([fleet.members[m].state.pos_enu_m for m in wing])
             slot_err.extend(np.linalg.norm(true - slots, axis=1).tolist())
 
-    s = runner.run_scenario(f"scenarios/{scenario}.toml", overrides=TACTICAL, on_tick=on_tick)
+    path = f"scenarios/{scenario}.toml" if isinstance(scenario, str) else scenario
+    s = runner.run_scenario(path, overrides=overrides, on_tick=on_tick, out_dir=out_dir)
     rms = math.sqrt(np.mean(np.square(slot_err))) if slot_err else None
     return s, rms, min_sep[0]
 

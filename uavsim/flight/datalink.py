@@ -122,6 +122,8 @@ class Datalink:
         self._last: dict[str, dict[int, dict[int, Received]]] = {}
         self._outages = [self._outage(o, radars or {}) for o in spec.outages]
         self.counts = {"sent": 0, "delivered": 0, "lost_random": 0, "lost_range": 0, "lost_outage": 0}
+        #: The same counts for the coordination messages (every topic but ``"state"``).
+        self.coord_counts = dict.fromkeys(self.counts, 0)
         # Reference switches caused by link loss, per wingman (reported by the formation).
         self.relay_switches: dict[int, int] = {}
 
@@ -158,12 +160,23 @@ class Datalink:
         return down
 
     def _transmit(
-        self, t_s: float, topic: str, senders: list[int], payloads: list[Any], states: Mapping[int, UAVState]
+        self,
+        t_s: float,
+        topic: str,
+        senders: list[int],
+        payloads: list[Any],
+        states: Mapping[int, UAVState],
+        to: Iterable[int] | None = None,
     ) -> None:
-        """Send one message from each of ``senders`` to every other live UAV (loss, range, outages)."""
+        """Send one message from each of ``senders`` to every other live UAV (or to the live
+        ones of ``to``, and the sender), with loss, range and outages."""
         ids = [u for u in self.ids if u in states and states[u].status == "ok"]
+        if to is not None:
+            keep = set(to) | set(senders)
+            ids = [u for u in ids if u in keep]
         if not ids or not senders:
             return
+        counts = self.counts if topic == "state" else self.coord_counts
         col = {u: k for k, u in enumerate(ids)}
         pos = np.array([states[u].pos_enu_m for u in ids], dtype=float)
         down = self._down(t_s, ids, pos)
@@ -173,9 +186,9 @@ class Datalink:
             if i is None:
                 continue
             n_rx = len(ids) - 1
-            self.counts["sent"] += n_rx
+            counts["sent"] += n_rx
             if down[i]:
-                self.counts["lost_outage"] += n_rx
+                counts["lost_outage"] += n_rx
                 continue
             d = pos - pos[i]
             in_range = np.einsum("ij,ij->i", d, d) <= self._range**2
@@ -185,11 +198,11 @@ class Datalink:
                 if j == i:
                     continue
                 if down[j]:
-                    self.counts["lost_outage"] += 1
+                    counts["lost_outage"] += 1
                 elif not in_range[j]:
-                    self.counts["lost_range"] += 1
+                    counts["lost_range"] += 1
                 elif lost is not None and lost[j]:
-                    self.counts["lost_random"] += 1
+                    counts["lost_random"] += 1
                 else:
                     out.append((r, s, payload))
         if out:
@@ -202,7 +215,7 @@ class Datalink:
             box = self._last.setdefault(topic, {})
             for r, s, payload in msgs:
                 box.setdefault(r, {})[s] = Received(payload, t_sent, t_s)
-            self.counts["delivered"] += len(msgs)
+            (self.counts if topic == "state" else self.coord_counts)["delivered"] += len(msgs)
 
     def exchange(self, t_s: float, states: Mapping[int, UAVState]) -> None:
         """One guidance tick of the radios: broadcasts due at ``t_s`` [s], then deliveries due.
@@ -220,13 +233,23 @@ class Datalink:
             self._transmit(t_s, "state", senders, [self._message(u, states[u]) for u in senders], states)
         self._deliver(t_s)
 
-    def post(self, t_s: float, sender: int, topic: str, payload: Any, states: Mapping[int, UAVState]) -> None:
-        """Send a coordination message ``payload`` on ``topic`` from ``sender`` to every other UAV.
+    def post(
+        self,
+        t_s: float,
+        sender: int,
+        topic: str,
+        payload: Any,
+        states: Mapping[int, UAVState],
+        to: Iterable[int] | None = None,
+    ) -> None:
+        """Send a coordination message ``payload`` on ``topic`` from ``sender`` to every other UAV
+        (or only to the UAVs of ``to``).
 
-        It arrives (or not) like a state message; the sender keeps its own copy at once.
+        It arrives (or not) like a state message (counted apart, in :attr:`coord_counts`);
+        the sender keeps its own copy at once.
         """
         self._last.setdefault(topic, {}).setdefault(sender, {})[sender] = Received(payload, t_s, t_s)
-        self._transmit(t_s, topic, [sender], [payload], states)
+        self._transmit(t_s, topic, [sender], [payload], states, to=to)
         self._deliver(t_s)
 
     # ------------------------------------------------------------------ the receivers' side
@@ -285,6 +308,9 @@ class Datalink:
             "lost_random": c["lost_random"],
             "lost_range": c["lost_range"],
             "lost_outage": c["lost_outage"],
+            "coordination_sent": self.coord_counts["sent"],
+            "coordination_delivered": self.coord_counts["delivered"],
+            "coordination_lost": sum(v for k, v in self.coord_counts.items() if k.startswith("lost_")),
             "relay_switches": sum(self.relay_switches.values()),
             "relay_switches_by_uav": {str(k): v for k, v in sorted(self.relay_switches.items())},
         }

@@ -65,6 +65,7 @@ from uavsim.mission.interfaces import (
     FormationFactory,
     RoutePlanner,
 )
+from uavsim.mission.orders import LinkedArrival, LinkedFlight, scenario_orders
 from uavsim.mission.planner import MissionPlanner, remaining_length_m, remaining_points
 from uavsim.mission.report import mission_summary, world_update
 from uavsim.mission.spec import MissionSpec
@@ -148,11 +149,20 @@ class MissionController(ControllerBase):
         self.planner = parts.planner(ctx, jam)
         self.allocator = parts.allocator(ctx, self.planner, jam)
         self.flight = TaskFlight(ctx, self.planner)
-        self.arrival = parts.arrival(ctx, self.flight.go_home_uid)
-        self.flight.arrival = self.arrival
-        self.tasking = Tasking(ctx, self.allocator, self.arrival, self.flight, rearm=self.engagement.rearm)
-        # [datalink] (issue 12): the wingmen form over it; None = a perfect link (no draws)
+        # [datalink] (issue 12): the wingmen form over it and the decision node's orders
+        # travel over it; None = a perfect link (no draws, every decision acts at once)
         self.link = scenario_datalink(sc, fleet.members, rng)
+        self.orders = scenario_orders(ctx, self.link)
+        remote: TaskFlight | LinkedFlight = self.flight
+        if self.orders is None:
+            self.arrival = parts.arrival(ctx, self.flight.go_home_uid)
+        else:
+            remote = LinkedFlight(self.flight, self.orders)
+            self.arrival = LinkedArrival(parts.arrival(ctx, remote.go_home_uid), ctx, self.orders)
+        self.flight.arrival = self.arrival
+        self.tasking = Tasking(
+            ctx, self.allocator, self.arrival, self.flight, rearm=self.engagement.rearm, remote=remote
+        )
         self.group_flight = GroupFlight(
             ctx,
             self.planner,
@@ -221,6 +231,8 @@ class MissionController(ControllerBase):
         """This tick: scheduled events, engagement, formation groups, every UAV's task, checks."""
         ctx = self.ctx
         ctx.t_s = t_s
+        if self.orders is not None:
+            self.orders.tick(t_s, states)
         self.world_events.due(t_s, states)
         if self._tick % self._eng_every == 0:
             self.tasking.on_engagement(t_s, self.engagement.step(t_s, states))
@@ -304,4 +316,6 @@ class MissionController(ControllerBase):
         )
         if self.link is not None:
             out["datalink"] = self.link.summary()
+        if self.orders is not None:
+            out["datalink"]["coordination"] = self.orders.summary()
         return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from decision.planning import Route
 from uavsim.core.state import Commands, UAVState
 from uavsim.flight.fleet import Member
 from uavsim.flight.guidance import RouteTracker
@@ -49,9 +50,21 @@ class TaskFlight:
     def send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None:
         """Plan ``task``'s route from ``st`` to ``goal`` and put it in ``phase``
         (``"hold_until_eta"``: orbit here until the arrival coordination releases it)."""
-        ctx = self.ctx
+        self.follow(task, m, st, self.plan(m, st, goal, why), phase)
+
+    def plan(self, m: Member, st: UAVState, goal: np.ndarray, why: str) -> tuple[Route | None, np.ndarray]:
+        """The planner's route from ``st`` to ``goal`` [ENU m] and its waypoints (the straight
+        leg when the planner finds none): the decision half of :meth:`send`."""
         r = self.planner.plan(m, st.pos_enu_m, st.course_rad, goal, why=why)
-        wps = r.waypoints if r is not None else np.array([st.pos_enu_m, goal])
+        return r, (r.waypoints if r is not None else np.array([st.pos_enu_m, goal]))
+
+    def follow(
+        self, task: Task, m: Member, st: UAVState, plan: tuple[Route | None, np.ndarray], phase: str
+    ) -> None:
+        """Put ``task``'s UAV, now at ``st``, on a planned route (from :meth:`plan`) in ``phase``:
+        the flying half of :meth:`send` (a UAV may get the route later, over the datalink)."""
+        ctx = self.ctx
+        r, wps = plan
         task.route = r
         task.flown_since_plan_m = 0.0
         if task.tracker is None:
@@ -69,16 +82,19 @@ class TaskFlight:
         """Route ``task``'s UAV to its base on its own layer; no-op when already on its way."""
         if task.phase == "egress":
             return
+        self.send(task, m, st, self.home_goal(task), f"home ({why})", "egress")
+        self.ctx.log("egress", f"UAV {task.uid} heads home: {why}", task.uid)
+
+    def home_goal(self, task: Task) -> np.ndarray:
+        """Where ``task``'s UAV flies home to: over its base on its own layer, ENU [m]."""
         ctx = self.ctx
-        goal = np.array(
+        return np.array(
             [
                 task.base[0],
                 task.base[1],
                 max(ctx.layer_alt.get(task.uid, task.base[2]), ctx.spec.planner.z_min_m),
             ]
         )
-        self.send(task, m, st, goal, f"home ({why})", "egress")
-        ctx.log("egress", f"UAV {task.uid} heads home: {why}", task.uid)
 
     def go_home_uid(self, uid: int, why: str) -> None:
         """:meth:`go_home` by id, from where the UAV is now."""

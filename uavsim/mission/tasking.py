@@ -12,14 +12,24 @@ Frames and units: ENU metres, sim seconds.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import Protocol
 
 import numpy as np
 
 from uavsim.core.state import UAVState
+from uavsim.flight.fleet import Member
 from uavsim.mission.engagement import EngagementEvent
 from uavsim.mission.flying import TaskFlight
 from uavsim.mission.interfaces import Allocator, ArrivalCoordinator, Candidate
-from uavsim.mission.state import GroupState, MissionContext
+from uavsim.mission.state import GroupState, MissionContext, Task
+
+
+class RemoteFlight(Protocol):
+    """What the decision node does to another UAV's flight (TaskFlight or LinkedFlight)."""
+
+    def send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None: ...
+
+    def go_home(self, task: Task, m: Member, st: UAVState, why: str) -> None: ...
 
 
 class Tasking:
@@ -31,6 +41,10 @@ class Tasking:
     allocator : Allocator
     arrival : ArrivalCoordinator
     flight : TaskFlight
+    rearm : callable, optional
+        ``rearm(uid)``: the engagement model lets ``uid`` release again.
+    remote : TaskFlight or LinkedFlight, optional
+        How the decision node's orders reach the UAVs (default ``flight``: at once).
     """
 
     def __init__(
@@ -40,8 +54,13 @@ class Tasking:
         arrival: ArrivalCoordinator,
         flight: TaskFlight,
         rearm: Callable[[int], None] | None = None,
+        remote: RemoteFlight | None = None,
     ):
         self.ctx, self.allocator, self.arrival, self.flight = ctx, allocator, arrival, flight
+        #: The decision node's orders to other UAVs (re-allocations, hand-overs, recalls):
+        #: over the datalink when there is one (:class:`~uavsim.mission.orders.LinkedFlight`),
+        #: else the task flight itself. A UAV's own decisions (split, abort) use ``flight``.
+        self.remote: RemoteFlight = remote if remote is not None else flight
         #: ``rearm(uid)``: the engagement model lets ``uid`` release again (re-attack).
         self.rearm = rearm or (lambda uid: None)
 
@@ -162,7 +181,7 @@ class Tasking:
         rt.station = np.array([station[0], station[1], ctx.layer_alt[u]])
         ctx.log("reallocation", f"UAV {u} takes over jamming {task.radar} from UAV {uid}", u)
         m = ctx.member(u)
-        self.flight.send(rt, m, m.state, rt.station, f"to jamming station of {rt.radar}", "ingress")
+        self.remote.send(rt, m, m.state, rt.station, f"to jamming station of {rt.radar}", "ingress")
 
     # ------------------------------------------------------------------ re-allocation
     def strikers_free(self) -> list[Candidate]:
@@ -207,9 +226,9 @@ class Tasking:
                 continue
             if task.target is None:  # nothing left for it: a striker does not loiter in the threat area
                 task.t_a = None
-                self.flight.go_home(task, m, m.state, "no target left for it")
+                self.remote.go_home(task, m, m.state, "no target left for it")
                 continue
-            self.flight.send(
+            self.remote.send(
                 task, m, m.state, self.flight.aim(task), f"re-allocated to {task.target}", "hold_until_eta"
             )
         for tid in changed:
@@ -259,7 +278,7 @@ class Tasking:
         for u, task in ctx.tasks.items():
             m = ctx.member(u)
             if m.alive and task.phase in ("station", "hold", "ingress"):
-                self.flight.go_home(task, m, m.state, "strikes complete, strikers clear")
+                self.remote.go_home(task, m, m.state, "strikes complete, strikers clear")
 
     # ------------------------------------------------------------------ re-attack (issue 15)
     def check_bda(self, t_s: float) -> None:
@@ -322,5 +341,5 @@ class Tasking:
             task, m = ctx.tasks[u], ctx.member(u)
             task.released, task.wave, task.t_a = False, tgt.wave, None
             self.rearm(u)
-            self.flight.send(task, m, m.state, self.flight.aim(task), f"re-attack {tid}", "hold_until_eta")
+            self.remote.send(task, m, m.state, self.flight.aim(task), f"re-attack {tid}", "hold_until_eta")
         self.arrival.coordinate(tid)
