@@ -31,6 +31,7 @@ import argparse
 import sys
 import time
 import tomllib
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -62,6 +63,9 @@ def _with_link(raw: dict, loss: float, latency: float, duration_s: float) -> dic
 
 def formation_row(loss: float, latency: float, duration_s: float) -> tuple[float, int]:
     raw = _with_link(_raw("formation_demo"), loss, latency, duration_s)
+    for f in raw["formations"]:  # the shortened run keeps only the scripted events inside it
+        f["changes"] = [c for c in f.get("changes", []) if c["t_s"] < duration_s]
+        f["losses"] = [c for c in f.get("losses", []) if c["t_s"] < duration_s]
     s = run_scenario(parse_scenario(raw, ROOT / "scenarios" / "formation_demo.toml"))
     f = s["formation"]
     return float(f["rms_slot_error_m"]), int(f["separation_events"])
@@ -89,9 +93,12 @@ def raid_row(loss: float, latency: float, duration_s: float) -> tuple[float | No
 def table(formation_s: float, raid_s: float) -> None:
     print(f"formation_demo to {formation_s:.0f} s; mini_raid (2 strikers/target) to {raid_s:.0f} s")
     print("loss %  latency ms | slot RMS m  sep events | spread s  arrived  coord lost  re-sent")
-    for loss, lat in ROWS:
-        rms, sep = formation_row(loss, lat, formation_s)
-        spread, arrived, lost, resent = raid_row(loss, lat, raid_s)
+    # rows are independent runs: two worker processes (the machine has 2 cores)
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        form = [pool.submit(formation_row, loss, lat, formation_s) for loss, lat in ROWS]
+        raid = [pool.submit(raid_row, loss, lat, raid_s) for loss, lat in ROWS]
+        results = [(f.result(), r.result()) for f, r in zip(form, raid)]
+    for (loss, lat), ((rms, sep), (spread, arrived, lost, resent)) in zip(ROWS, results):
         sp = f"{spread:8.2f}" if spread is not None else "       -"
         print(
             f"{100 * loss:6.0f}  {1000 * lat:10.0f} | {rms:10.2f}  {sep:10d} | {sp}  {arrived:>7}  "

@@ -23,6 +23,11 @@ TACTICAL = {"sensors.profile": "tactical"}
 _BUILT: list = []
 
 
+def _unwrap(c):
+    """A formation group's controller behind the runner's wrapper (else ``c``)."""
+    return getattr(c, "ctl", c)
+
+
 def _fly(monkeypatch, scenario, overrides=TACTICAL, out_dir=None):
     """Run ``scenario`` (a shipped name or a Scenario); (summary, true slot RMS [m], true min separation [m])."""
     built = _BUILT
@@ -45,6 +50,7 @@ def _fly(monkeypatch, scenario, overrides=TACTICAL, out_dir=None):
             d[np.diag_indices(len(pos))] = np.inf
             min_sep[0] = min(min_sep[0], float(d.min()))
         for c in built:
+            c = _unwrap(c)
             log = getattr(c, "log", None)
             if log is None or not getattr(log, "formed", None) or not log.formed[-1] or log.turning[-1]:
                 continue
@@ -79,7 +85,7 @@ def test_formation_demo_tactical(monkeypatch):
     _check_navigation(s)
     assert truth_rms is not None and truth_rms <= 8.0
     assert s["formation"]["separation_events"] == 0  # as the aircraft believe it
-    threshold = min(c.monitor.threshold_m for c in _BUILT if hasattr(c, "monitor"))
+    threshold = min(c.monitor.threshold_m for c in map(_unwrap, _BUILT) if hasattr(c, "monitor"))
     assert min_sep >= threshold  # and in truth: no pair ever closer than the monitor's threshold
 
 
