@@ -27,9 +27,41 @@ from uavsim.mission.state import GroupState, MissionContext, Task
 class RemoteFlight(Protocol):
     """What the decision node does to another UAV's flight (TaskFlight or LinkedFlight)."""
 
-    def send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None: ...
+    def send(self, task: Task, m: Member, st: UAVState, goal: np.ndarray, why: str, phase: str) -> None:
+        """Plan a route for ``task``'s UAV to ``goal`` and put it in ``phase`` (now, or on receipt).
 
-    def go_home(self, task: Task, m: Member, st: UAVState, why: str) -> None: ...
+        Parameters
+        ----------
+        task : Task
+            The UAV's task.
+        m : Member
+            The UAV.
+        st : UAVState
+            Its state when the decision is taken.
+        goal : ndarray, shape (3,)
+            Where the route ends, ENU [m].
+        why : str
+            The reason, for the planner's log.
+        phase : str
+            The task phase on the new route (``"hold_until_eta"``: orbit until ``t_a``).
+        """
+        ...
+
+    def go_home(self, task: Task, m: Member, st: UAVState, why: str) -> None:
+        """Send ``task``'s UAV home (now, or on receipt).
+
+        Parameters
+        ----------
+        task : Task
+            The UAV's task.
+        m : Member
+            The UAV.
+        st : UAVState
+            Its state when the decision is taken.
+        why : str
+            The reason, logged.
+        """
+        ...
 
 
 class Tasking:
