@@ -118,7 +118,7 @@ class Datalink:
         self._n_sent = 0  # broadcasts so far; the next one is due at _n_sent / rate_hz
         self._range = spec.range_or_inf_m
         self._stale = spec.stale_after_s
-        self._queue: deque[tuple[float, float, str, list[tuple[int, int, Any]]]] = deque()
+        self._queue: deque[tuple[float, float, str, list[tuple[int, Any, list[int]]]]] = deque()
         self._last: dict[str, dict[int, dict[int, Received]]] = {}
         self._outages = [self._outage(o, radars or {}) for o in spec.outages]
         self.counts = {"sent": 0, "delivered": 0, "lost_random": 0, "lost_range": 0, "lost_outage": 0}
@@ -180,42 +180,49 @@ class Datalink:
         col = {u: k for k, u in enumerate(ids)}
         pos = np.array([states[u].pos_enu_m for u in ids], dtype=float)
         down = self._down(t_s, ids, pos)
-        out: list[tuple[int, int, Any]] = []
+        out: list[tuple[int, Any, list[int]]] = []  # (sender, payload, receivers)
+        n = len(ids)
+        all_in_range = math.isinf(self._range)
         for s, payload in zip(senders, payloads):
             i = col.get(s)
             if i is None:
                 continue
-            n_rx = len(ids) - 1
+            n_rx = n - 1
             counts["sent"] += n_rx
             if down[i]:
                 counts["lost_outage"] += n_rx
                 continue
-            d = pos - pos[i]
-            in_range = np.einsum("ij,ij->i", d, d) <= self._range**2
             # One draw per (sender, receiver) pair, in id order, whatever else happens.
-            lost = self._rng.random(len(ids)) < self.spec.loss_rate if self.spec.loss_rate > 0.0 else None
-            for j, r in enumerate(ids):
-                if j == i:
-                    continue
-                if down[j]:
-                    counts["lost_outage"] += 1
-                elif not in_range[j]:
-                    counts["lost_range"] += 1
-                elif lost is not None and lost[j]:
-                    counts["lost_random"] += 1
-                else:
-                    out.append((r, s, payload))
+            lost = self._rng.random(n) < self.spec.loss_rate if self.spec.loss_rate > 0.0 else None
+            up = ~down
+            up[i] = False  # not to itself
+            counts["lost_outage"] += int(np.count_nonzero(down))
+            if not all_in_range:
+                d = pos - pos[i]
+                far = up & (np.einsum("ij,ij->i", d, d) > self._range**2)
+                counts["lost_range"] += int(np.count_nonzero(far))
+                up &= ~far
+            if lost is not None:
+                counts["lost_random"] += int(np.count_nonzero(up & lost))
+                up &= ~lost
+            if up.any():
+                out.append((s, payload, [ids[j] for j in np.flatnonzero(up)]))
         if out:
             self._queue.append((t_s + self.spec.latency_s, t_s, topic, out))
 
     def _deliver(self, t_s: float) -> None:
         q = self._queue
+        last = self._last
         while q and q[0][0] <= t_s + 1e-9:
             _, t_sent, topic, msgs = q.popleft()
-            box = self._last.setdefault(topic, {})
-            for r, s, payload in msgs:
-                box.setdefault(r, {})[s] = Received(payload, t_sent, t_s)
-            (self.counts if topic == "state" else self.coord_counts)["delivered"] += len(msgs)
+            box = last.setdefault(topic, {})
+            n = 0
+            for s, payload, receivers in msgs:
+                rec = Received(payload, t_sent, t_s)  # one immutable record for every receiver
+                for r in receivers:
+                    box.setdefault(r, {})[s] = rec
+                n += len(receivers)
+            (self.counts if topic == "state" else self.coord_counts)["delivered"] += n
 
     def exchange(self, t_s: float, states: Mapping[int, UAVState]) -> None:
         """One guidance tick of the radios: broadcasts due at ``t_s`` [s], then deliveries due.
