@@ -5,8 +5,10 @@
 (b) the fleet loop (:func:`uavsim.runner.run_scenario`) flying the same 32 aircraft on
     routes with full guidance (outer loops at 20 Hz), no telemetry.
 
-Prints JSBSim steps/s for both, the ratio b/a (goal >= 0.85), the real-time factor of
-(b) for 32 aircraft on one core (goal >= 25x) and peak RSS. Run::
+Prints JSBSim steps/s for both, the ratio b/a (goal >= 0.90), the real-time factor of
+(b) for 32 aircraft on one core (goal >= 25x) and peak RSS. The same ratio is also given
+from process CPU time (``b/a from CPU time``): on a machine shared with other jobs the wall-clock
+rates of (a) and (b) can differ by 2x between consecutive runs, CPU time much less. Run::
 
     python bench/bench_flight.py [--sim-s 120] [--repeat 3]
 """
@@ -65,7 +67,12 @@ def scenario_raw(sim_s: float) -> dict:
 
 
 def bare(sc, sim_s: float) -> float:
-    """JSBSim steps/s for the scenario's aircraft with fixed controls (no guidance)."""
+    """JSBSim steps/s (wall clock) for the scenario's aircraft with fixed controls (no guidance)."""
+    return bare_rates(sc, sim_s)[0]
+
+
+def bare_rates(sc, sim_s: float) -> tuple[float, float]:
+    """JSBSim steps per wall-clock second and per CPU second, fixed controls (no guidance)."""
     afs = []
     for spec in sc.aircraft:
         af = Airframe(spec.type, sc.origin, dt_s=sc.dt_s)
@@ -75,21 +82,52 @@ def bare(sc, sim_s: float) -> float:
     n_block = sc.steps_per_guidance
     n_ticks = int(round(sim_s * sc.guidance_hz))
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for _ in range(n_ticks):
         for fdm in afs:
             run = fdm.run
             for _ in range(n_block):
                 run()
+    cpu = time.process_time() - c0
     wall = time.perf_counter() - t0
-    return len(afs) * n_ticks * n_block / wall
+    steps = len(afs) * n_ticks * n_block
+    return steps / wall, steps / cpu
+
+
+class TickClock:
+    """``on_tick`` hook of :func:`run_scenario`: CPU time of the flying part (from the first
+    tick's end to the last one's), which excludes the trim as (a) does."""
+
+    def __init__(self) -> None:
+        self.first = self.last = 0.0
+        self.ticks = 0
+
+    def __call__(self, t_s: float, fleet_: object) -> None:
+        now = time.process_time()
+        if self.ticks == 0:
+            self.first = now
+        self.last = now
+        self.ticks += 1
+
+    def cpu_s(self) -> float:
+        """CPU seconds of ticks 2..n."""
+        return self.last - self.first
 
 
 def fleet(sc, sim_s: float) -> tuple[float, float, dict]:
     """(steps/s, wall [s] of the flying part, summary) for the full fleet loop."""
-    summary = run_scenario(sc)
+    rate, wall, _, summary = fleet_rates(sc, sim_s)
+    return rate, wall, summary
+
+
+def fleet_rates(sc, sim_s: float) -> tuple[float, float, float, dict]:
+    """(steps per wall s, wall [s] of the flying part, steps per CPU s, summary)."""
+    clock = TickClock()
+    summary = run_scenario(sc, on_tick=clock)
     wall = summary["wall_time_s"] - summary["setup_wall_s"]  # flying only, as in (a)
     steps = len(sc.aircraft) * round(summary["sim_time_s"] / sc.dt_s)
-    return steps / wall, wall, summary
+    cpu_steps = len(sc.aircraft) * sc.steps_per_guidance * (clock.ticks - 1)
+    return steps / wall, wall, cpu_steps / max(clock.cpu_s(), 1e-9), summary
 
 
 def main() -> None:
@@ -98,17 +136,18 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="alternating repeats (best of)")
     args = ap.parse_args()
     sc = parse_scenario(scenario_raw(args.sim_s), Path("bench32.toml"))
-    best_a = best_b = 0.0
+    best_a = best_b = best_ca = best_cb = 0.0
     rtf = 0.0
     for _ in range(args.repeat):
-        a = bare(sc, args.sim_s)
-        b, wall_b, summary = fleet(sc, args.sim_s)
+        a, ca = bare_rates(sc, args.sim_s)
+        b, wall_b, cb, summary = fleet_rates(sc, args.sim_s)
         best_a, best_b = max(best_a, a), max(best_b, b)
+        best_ca, best_cb = max(best_ca, ca), max(best_cb, cb)
         rtf = max(rtf, summary["sim_time_s"] / wall_b)
         crashed = [u["id"] for u in summary["uavs"] if u["status"] != "ok"]
         print(
             f"  run: bare {a:,.0f} steps/s   fleet {b:,.0f} steps/s   ratio {b / a:.3f}   "
-            f"RTF {summary['sim_time_s'] / wall_b:.1f}x   crashed {crashed or 'none'}"
+            f"cpu ratio {cb / ca:.3f}   RTF {summary['sim_time_s'] / wall_b:.1f}x   crashed {crashed or 'none'}"
         )
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(
@@ -116,7 +155,8 @@ def main() -> None:
     )
     print(f"(a) bare JSBSim      : {best_a:12,.0f} steps/s")
     print(f"(b) fleet + guidance : {best_b:12,.0f} steps/s  (flying only; trim excluded as in (a))")
-    print(f"ratio b/a            : {best_b / best_a:12.3f}   (goal >= 0.85)")
+    print(f"ratio b/a            : {best_b / best_a:12.3f}   (goal >= 0.90)")
+    print(f"b/a from CPU time    : {best_cb / best_ca:12.3f}   (the same ratio from process CPU time)")
     print(f"real-time factor (b) : {rtf:12.1f} x (32 aircraft, one core; goal >= 25x)")
     print(f"peak RSS             : {rss_mb:12.1f} MB")
 

@@ -7,8 +7,9 @@ Each measurement runs in its own subprocess, so peak RSS is per configuration:
 (c) scenario 1 with telemetry: MCAP log and MAVLink 2 to a loopback UDP port nobody reads.
 
 Prints wall time, real-time factor and peak RSS of (b) and (c), the throughput ratio
-(aircraft-steps per second) of (b) to (a) (goal >= 0.75), the telemetry overhead (c)/(b)
-(goal <= 15 %) and MCAP bytes per UAV-hour. Run::
+(aircraft-steps per second) of (b) to (a) (goal >= 0.80), the telemetry overhead (c)/(b)
+(goal <= 10 %) and MCAP bytes per UAV-hour; both also from process CPU time, which a
+machine shared with other jobs disturbs much less than the wall clock. Run::
 
     python bench/bench_mission.py [--scenario scenarios/paper_scenario1.toml] [--bare-s 120]
 """
@@ -33,19 +34,23 @@ sc = load_scenario(scenario)
 res = {}
 if mode == "bare":
     sys.path.insert(0, str(Path("bench").resolve()))
-    from bench_flight import bare  # the same bare-JSBSim loop as bench_flight (a)
-    res = {"rate": bare(sc, bare_s)}
+    from bench_flight import bare_rates  # the same bare-JSBSim loop as bench_flight (a)
+    rate, cpu_rate = bare_rates(sc, bare_s)
+    res = {"rate": rate, "cpu_rate": cpu_rate}
 else:
     from uavsim.runner import run_scenario
     kw = {}
     if mode == "telemetry":
         kw = {"out_dir": Path(out), "gcs_url": "udpout:127.0.0.1:14599"}
+    c0 = time.process_time()
     s = run_scenario(sc, **kw)
+    total_cpu = time.process_time() - c0
     steps = 0
     for u in s["uavs"]:
         t_end = u.get("end_time_s") or s["sim_time_s"]
         steps += round(t_end / sc.dt_s)
     res = {"steps": steps, "wall_s": s["wall_time_s"] - s["setup_wall_s"], "total_wall_s": s["wall_time_s"],
+           "total_cpu_s": total_cpu,
            "sim_s": s["sim_time_s"], "mission_time_s": s.get("mission_time_s"),
            "uav_hours": sum((u.get("end_time_s") or s["sim_time_s"]) for u in s["uavs"]) / 3600.0,
            "losses": len(s.get("losses", [])),
@@ -88,13 +93,19 @@ def main() -> None:
         f"   wall {b['total_wall_s']:.1f} s for {b['sim_s']:.0f} s sim (mission {b['mission_time_s']} s)"
         f"   RTF {b['sim_s'] / b['total_wall_s']:.1f}x"
     )
-    print(f"throughput ratio b/a          : {b_rate / a_rate:12.3f}   (goal >= 0.75)")
+    print(f"throughput ratio b/a          : {b_rate / a_rate:12.3f}   (goal >= 0.80)")
+    # CPU time of (b) includes its set-up (trim, planning): a slight underestimate of b/a.
+    b_cpu_rate = b["steps"] / b["total_cpu_s"]
+    print(f"b/a from CPU time             : {b_cpu_rate / a['cpu_rate']:12.3f}   (set-up included in (b))")
     print(f"peak RSS (b)                  : {b['rss_mb']:12.1f} MB (goal <= 500 MB)")
     print(f"losses {b['losses']}, arrival spreads [s]: {b['spreads']}")
     if c is not None:
         print(
             f"(c) mission + MCAP + MAVLink  : wall {c['total_wall_s']:.1f} s   RSS {c['rss_mb']:.0f} MB"
-            f"   overhead {100.0 * (c['total_wall_s'] / b['total_wall_s'] - 1.0):+.1f} % (goal <= 15 %)"
+            f"   overhead {100.0 * (c['total_wall_s'] / b['total_wall_s'] - 1.0):+.1f} % (goal <= 10 %)"
+        )
+        print(
+            f"telemetry CPU time            : {100.0 * (c['total_cpu_s'] / b['total_cpu_s'] - 1.0):+.1f} % of (b)"
         )
         if "mcap_bytes" in c:
             print(
