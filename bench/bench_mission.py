@@ -11,7 +11,7 @@ Prints wall time, real-time factor and peak RSS of (b) and (c), the throughput r
 (goal <= 10 %) and MCAP bytes per UAV-hour; both also from process CPU time, which a
 machine shared with other jobs disturbs much less than the wall clock. Run::
 
-    python bench/bench_mission.py [--scenario scenarios/paper_scenario1.toml] [--bare-s 120]
+    python bench/bench_mission.py [--scenario scenarios/paper_scenario1.toml] [--bare-s 120] [--duration-s 600]
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import json, resource, sys, time
 from pathlib import Path
 mode, scenario, out, bare_s = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
 from uavsim.core.scenario import load_scenario
-sc = load_scenario(scenario)
+sc = load_scenario(scenario, {"duration_s": float(sys.argv[5])} if sys.argv[5] else None)
 res = {}
 if mode == "bare":
     sys.path.insert(0, str(Path("bench").resolve()))
@@ -63,9 +63,10 @@ print(json.dumps(res))
 """
 
 
-def child(mode: str, scenario: str, out: str, bare_s: float) -> dict:
+def child(mode: str, scenario: str, out: str, bare_s: float, duration_s: float | None = None) -> dict:
+    dur = "" if duration_s is None else str(duration_s)
     r = subprocess.run(
-        [sys.executable, "-c", _CHILD, mode, scenario, out, str(bare_s)],
+        [sys.executable, "-c", _CHILD, mode, scenario, out, str(bare_s), dur],
         capture_output=True,
         text=True,
         cwd=REPO,
@@ -80,11 +81,18 @@ def main() -> None:
     ap.add_argument("--scenario", default=str(REPO / "scenarios" / "paper_scenario1.toml"))
     ap.add_argument("--bare-s", type=float, default=120.0, help="sim seconds of the bare JSBSim run")
     ap.add_argument("--no-telemetry", action="store_true", help="skip run (c)")
+    ap.add_argument(
+        "--duration-s", type=float, default=None, help="fly only this much of the scenario (default: all)"
+    )
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         a = child("bare", args.scenario, tmp, args.bare_s)
-        b = child("plain", args.scenario, tmp, args.bare_s)
-        c = None if args.no_telemetry else child("telemetry", args.scenario, tmp, args.bare_s)
+        b = child("plain", args.scenario, tmp, args.bare_s, args.duration_s)
+        c = (
+            None
+            if args.no_telemetry
+            else child("telemetry", args.scenario, tmp, args.bare_s, args.duration_s)
+        )
     a_rate, b_rate = a["rate"], b["steps"] / b["wall_s"]
     print(f"scenario: {args.scenario}")
     print(f"(a) bare JSBSim, 32 airframes : {a_rate:12,.0f} aircraft-steps/s   RSS {a['rss_mb']:.0f} MB")
