@@ -169,7 +169,8 @@ class LayeredJoin:
             # tick, so two aircraft far apart may swap heights.
             xy = np.array([states[m].pos_enu_m[:2] for m in mem])
             dxy = xy[:, None, :] - xy[None, :, :]
-            near = np.einsum("ijk,ijk->ij", dxy, dxy) < LAYER_RADIUS_M**2
+            # Python lists: the pair loop below indexes them n^2 times (numpy scalars cost more).
+            near = (np.einsum("ijk,ijk->ij", dxy, dxy) < LAYER_RADIUS_M**2).tolist()
             cap_ = [self._captured[m] for m in mem]
             # t: the compact stack (a layer beyond the inward aircraft's commands; captured
             # aircraft with no uncaptured one inward of them go to their slot height).
@@ -191,8 +192,9 @@ class LayeredJoin:
                 # undo a floor), and the floor wins.
                 lo = s_u[m] if cap_[a] else layer
                 hi = math.inf
+                near_a, cap_a = near[a], cap_[a]
                 for b in range(n_m):
-                    if b == a or not near[a, b] or (cap_[a] and cap_[b]):
+                    if b == a or not near_a[b] or (cap_a and cap_[b]):
                         continue
                     k = mem[b]
                     if b < a:

@@ -163,8 +163,9 @@ class InducedRoutes:
         rates for heading, speed and the course lead (with preview) [rad/s]."""
         omega, omega_v, omega_l = omegas
         if self.params.turn_feedforward:
-            ref_h, _ = slot_velocity(v_ref, phi_ref, omega, slot)
-            _, ref_v = slot_velocity(v_ref, phi_ref, omega_v, slot)
+            ref_h, ref_v = slot_velocity(v_ref, phi_ref, omega, slot)
+            if omega_v != omega:  # a speed preview: the slot's speed at the previewed rate
+                _, ref_v = slot_velocity(v_ref, phi_ref, omega_v, slot)
         else:
             ref_h, ref_v = phi_ref, v_ref
         lead_angle = 0.0
