@@ -564,6 +564,19 @@ class MavlinkLink(_Streams):
             self._send_buffer()
         self._buf += pkt
 
+    def _queue_many(self, pkts: list[bytes]) -> None:
+        """:meth:`_queue` for several frames in order (the same tlog and datagram bytes),
+        with one tlog write: every frame of a tick carries the same time stamp."""
+        if self._tlog is not None:
+            stamp = struct.pack(">Q", self._tlog_base_us + self._t_us)
+            self._tlog.write(stamp + stamp.join(pkts))
+        self.stats.packets_sent += len(pkts)
+        buf = self._buf  # _send_buffer empties this same bytearray in place
+        for pkt in pkts:
+            if len(buf) + len(pkt) > MAX_DATAGRAM:
+                self._send_buffer()
+            buf += pkt
+
     def _send_buffer(self) -> None:
         if not self._buf:
             return
@@ -664,8 +677,8 @@ class MavlinkLink(_Streams):
                     except (ValueError, OverflowError, TypeError, struct.error):
                         m.seq = seq0  # non-finite or out-of-range value: the careful path below
                     else:
-                        for p in pkts:
-                            self._queue(p)
+                        if pkts:
+                            self._queue_many(pkts)
                         continue
                 self._stream_slow(m, sid, s, due, tb_ms, t_us)
         self.poll_incoming()

@@ -126,10 +126,9 @@ class FastPacker:
 
     def frame_payload(self, m: mavlink2.MAVLink, payload: bytes) -> bytes:
         """Frame an already packed wire-order payload (``self.st``) from encoder ``m``."""
+        # MAVLink 2 trailing-zero truncation (at least one byte stays).
+        payload = payload.rstrip(b"\x00") or payload[:1]
         plen = len(payload)
-        while plen > 1 and payload[plen - 1] == 0:  # MAVLink 2 trailing-zero truncation
-            plen -= 1
-        payload = payload[:plen]
         hdr = _HDR.pack(0xFD, plen, 0, 0, m.seq, m.srcSystem, m.srcComponent, self.msgid_lo, self.msgid_hi)
         crc = _mcrf4xx(hdr[1:] + payload + self.crc_extra, 0xFFFF)
         m.seq = (m.seq + 1) & 0xFF
