@@ -293,6 +293,7 @@ _UAVSTATE_FIELDS = (
     "fuel_kg",
     "throttle",
     "status",
+    "wind_enu_mps",
 )
 if tuple(f.name for f in fields(UAVState))[: len(_UAVSTATE_FIELDS)] != _UAVSTATE_FIELDS:
     raise ImportError(
@@ -373,9 +374,16 @@ class Airframe:
         self._pm = pm
         self._nodes: dict[str, Any] = {}
         self._state_nodes = [self._node(p) for p in _STATE_PROPS]
+        # The nodes' getters bound once: one C++ call per property and tick, no lookups.
+        self._state_getters = [n.get_double_value for n in self._state_nodes]
         self._cmd_nz = self._node("ap/nz-cmd-g")
         self._cmd_p = self._node("ap/roll-rate-cmd-rps")
         self._cmd_thr = self._node("ap/throttle-cmd-norm")
+        self._cmd_setters = (
+            self._cmd_nz.set_double_value,
+            self._cmd_p.set_double_value,
+            self._cmd_thr.set_double_value,
+        )
         self.apply_inner_gains(self.config.inner)
 
     # ------------------------------------------------------------------ metadata
@@ -671,9 +679,10 @@ class Airframe:
             self.run(n_steps)  # no-op / raises exactly as run() does
             return self.state()
         if cmd is not None:
-            self._cmd_nz.set_double_value(cmd.nz_g)
-            self._cmd_p.set_double_value(cmd.roll_rate_rps)
-            self._cmd_thr.set_double_value(cmd.throttle)
+            set_nz, set_p, set_thr = self._cmd_setters
+            set_nz(cmd.nz_g)
+            set_p(cmd.roll_rate_rps)
+            set_thr(cmd.throttle)
         run = self._fdm.run
         try:
             for _ in range(n_steps):
@@ -681,7 +690,7 @@ class Airframe:
         except jsbsim.BaseError as exc:
             self._crash(f"JSBSim error: {exc}")
             return self.state()
-        v = [n.get_double_value() for n in self._state_nodes]
+        v = [g() for g in self._state_getters]
         self._check_flight(v[4], v[15], v[20], v[8], v[12], n_steps * self.dt_s)
         if self.status == "ok":
             self._check_departure(v[16], v[11], v[13], n_steps * self.dt_s)
@@ -777,7 +786,7 @@ class Airframe:
             raise AirframeError(f"{self.type_name}: call trim() before state()")
         if self.status != "ok":
             return self._last_good_state()
-        return self._state_from([n.get_double_value() for n in self._state_nodes])
+        return self._state_from([g() for g in self._state_getters])
 
     def _last_good_state(self) -> UAVState:
         last = self._last_state if self._last_state is not None else UAVState()
@@ -817,6 +826,17 @@ class Airframe:
         h_m = h_ft * FT_TO_M
         e, n, u = self._enu(lat, lon, h_m)
         vn, ve, vd = vn_fps * FT_TO_M, ve_fps * FT_TO_M, vd_fps * FT_TO_M
+        wn = self._wind_nodes
+        if wn is None:
+            wind = np.zeros(3)
+        else:
+            wind = np.array(
+                (
+                    wn[1].get_double_value() * FT_TO_M,
+                    wn[0].get_double_value() * FT_TO_M,
+                    -wn[2].get_double_value() * FT_TO_M,
+                )
+            )
         # Positional, in the order checked against _UAVSTATE_FIELDS at import.
         s = UAVState(
             t_s,
@@ -841,16 +861,8 @@ class Airframe:
             fuel_lbs * LBS_TO_KG,
             throttle,
             self.status,
+            wind,
         )
-        wn = self._wind_nodes
-        if wn is not None:
-            s.wind_enu_mps = np.array(
-                (
-                    wn[1].get_double_value() * FT_TO_M,
-                    wn[0].get_double_value() * FT_TO_M,
-                    -wn[2].get_double_value() * FT_TO_M,
-                )
-            )
         self._last_state = s
         return s
 
