@@ -388,6 +388,11 @@ def _style(c: Color, fill: bool) -> dict[str, Any]:
     return s
 
 
+#: ENU -> rounded [lon, lat] of the map picture, by (origin, east, north) (see world_geojson).
+_LL_CACHE: dict[tuple, tuple[float, float]] = {}
+_LL_CACHE_MAX = 200_000
+
+
 def world_geojson(
     world: dict[str, Any],
     origin: Origin,
@@ -401,9 +406,19 @@ def world_geojson(
     ``kind`` and a ``style`` (colour, weight, fill) the Map panel draws.
     """
 
+    o_key = (origin.lat_deg, origin.lon_deg, origin.h_m)
+
     def ll(e: float, n: float) -> list[float]:
-        lat, lon, _ = origin.enu_to_geodetic(float(e), float(n), 0.0)
-        return [round(float(lon), 7), round(float(lat), 7)]
+        # The picture is rebuilt on every change (route, status) with mostly the same
+        # points: each point's conversion is computed once (same values, same bytes).
+        key = (o_key, float(e), float(n))
+        hit = _LL_CACHE.get(key)
+        if hit is None:
+            if len(_LL_CACHE) > _LL_CACHE_MAX:
+                _LL_CACHE.clear()
+            lat, lon, _ = origin.enu_to_geodetic(float(e), float(n), 0.0)
+            hit = _LL_CACHE[key] = (round(float(lon), 7), round(float(lat), 7))
+        return list(hit)
 
     def ring(e: float, n: float, r: float) -> list[list[float]]:
         pts = [ll(e + r * math.cos(a), n + r * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 49)]

@@ -47,7 +47,6 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
-    MessageIndex,
     Schema,
     Statistics,
     SummaryOffset,
@@ -306,6 +305,17 @@ def stamp(t_s: float) -> dict[str, int]:
 
 _MSG_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel_id, sequence, log_time, publish_time
 _MSG_FIXED = 2 + 4 + 8 + 8
+OP_MESSAGE_INDEX = 0x07
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel_id, records byte length
+
+
+def message_index_record(channel_id: int, records: list[tuple[int, int]]) -> bytes:
+    """A Message Index record (``(log_time [ns], offset in the chunk [bytes])`` pairs) in
+    one pack: the bytes of ``mcap.records.MessageIndex.write`` (tests check it), which
+    writes it a field at a time and costs a close of every chunk 32 UAVs x 3 channels of that."""
+    n = 16 * len(records)
+    flat = [v for rec in records for v in rec]
+    return _INDEX_HEAD.pack(OP_MESSAGE_INDEX, 6 + n, channel_id, n) + struct.pack(f"<{len(flat)}Q", *flat)
 
 
 class _RunWriter:
@@ -389,14 +399,16 @@ class _RunWriter:
         self._f.write(chunk_bytes)
         offsets: dict[int, int] = {}
         pos = start + len(chunk_bytes)
-        b = RecordBuilder()
+        parts: list[bytes] = []
         n = 0
         for cid, recs in self._index.items():
-            offsets[cid] = pos + b.count
-            MessageIndex(channel_id=cid, records=recs).write(b)
+            offsets[cid] = pos
+            rec = message_index_record(cid, recs)
+            parts.append(rec)
+            pos += len(rec)
             self._counts[cid] += len(recs)
             n += len(recs)
-        idx_bytes = b.end()
+        idx_bytes = b"".join(parts)
         self._f.write(idx_bytes)
         self._chunk_indexes.append(
             ChunkIndex(
