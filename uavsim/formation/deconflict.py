@@ -96,11 +96,11 @@ class RightOfWay:
         )
         dc = dp + dv * t_star[:, None]
         # sqrt(add.reduce(x * x)): what numpy.linalg.norm(x, axis=1) computes, minus its overhead.
-        d = np.sqrt(np.add.reduce(dc * dc, axis=1))
+        d: np.ndarray = np.sqrt(np.add.reduce(dc * dc, axis=1))
         # Straight-line prediction only for pairs with a member on the far route (joining,
         # crossing); formed aircraft turn together and are checked on their distance now.
         far = np.array([m != fs.leader and guide.mode(m) == "far" for m in ids])
-        d_now = np.sqrt(np.add.reduce(dp * dp, axis=1))
+        d_now: np.ndarray = np.sqrt(np.add.reduce(dp * dp, axis=1))
         d = np.where(far[iu] | far[ju], d, d_now)
         close = np.flatnonzero(d < r_av)
         if close.size == 0:
