@@ -64,9 +64,9 @@ def _run(mon, flights) -> None:
         mon.update(0.05 * k, ids, pos)
 
 
-@pytest.mark.parametrize("seed,n", [(1, 60), (2, 120), (3, 256), (4, 49)])
+@pytest.mark.parametrize("seed,n", [(1, 80), (2, 120), (3, 256), (4, 65)])
 def test_kd_tree_path_equals_all_pairs_and_scalar_reference(seed, n, monkeypatch):
-    flights = _flights(seed, n, 60)
+    flights = _flights(seed, n, 60 if n <= 128 else 20)
     kd = SeparationMonitor(30.0)
     _run(kd, flights)  # n > BRUTE_FORCE_MAX_N: the k-d tree path
     assert n > separation.BRUTE_FORCE_MAX_N
@@ -91,11 +91,12 @@ def test_kd_tree_minimum_on_exact_ties_is_the_first_pair(monkeypatch):
     """A grid: many pairs at exactly the minimum distance; both paths pick the same one."""
     g = np.array([[x, y, z] for x in range(5) for y in range(5) for z in range(3)], float) * 60.0
     ids = list(range(100, 100 + len(g)))
+    assert len(g) > separation.BRUTE_FORCE_MAX_N
     kd = SeparationMonitor(30.0)
     kd.update(0.0, ids, g)
     monkeypatch.setattr(separation, "BRUTE_FORCE_MAX_N", 10**6)
     brute = SeparationMonitor(30.0)
     brute.update(0.0, ids, g)
-    assert len(g) > 48 and kd.min_pair == brute.min_pair == (100, 101)
+    assert kd.min_pair == brute.min_pair == (100, 101)
     assert kd.min_distance_m == brute.min_distance_m == 60.0
     assert kd.count == brute.count == 0

@@ -25,7 +25,7 @@ from scipy.spatial import cKDTree
 from uavsim.formation.geometry import FormationError
 
 #: Up to this many aircraft every pair is checked (cheaper than building a k-d tree).
-BRUTE_FORCE_MAX_N = 48
+BRUTE_FORCE_MAX_N = 64
 #: Relative widening of the k-d tree's search radii, far above the rounding difference
 #: between its distances and :func:`_pair_distances` (a few ulp), so no candidate is missed.
 _KD_SLACK = 1e-9
@@ -108,15 +108,18 @@ class SeparationMonitor:
             dist = _pair_distances(pos, iu, ju)
             k = int(np.argmin(dist))
             d_min, i_min, j_min = float(dist[k]), int(iu[k]), int(ju[k])
-            close = np.flatnonzero(dist < self.threshold_m)
-            ci, cj, cd = iu[close], ju[close], dist[close]
+            if d_min < self.threshold_m:
+                close = np.flatnonzero(dist < self.threshold_m)
+                ci, cj, cd = iu[close].tolist(), ju[close].tolist(), dist[close].tolist()
+            else:  # the usual tick: nobody is close
+                ci = cj = cd = []
         else:
             d_min, i_min, j_min, ci, cj, cd = self._kd_candidates(pos)
         if d_min < self.min_distance_m:
             self.min_distance_m = d_min
             self.min_pair = _pair(ids[i_min], ids[j_min])
         new: list[SeparationEvent] = []
-        for i, j, d in zip(ci.tolist(), cj.tolist(), cd.tolist()):
+        for i, j, d in zip(ci, cj, cd):
             pair = _pair(ids[i], ids[j])
             if pair not in self._inside:
                 self._inside.add(pair)
@@ -137,7 +140,7 @@ class SeparationMonitor:
                     self._inside.discard(pair)
         return new
 
-    def _kd_candidates(self, pos: np.ndarray) -> tuple[float, int, int, np.ndarray, np.ndarray, np.ndarray]:
+    def _kd_candidates(self, pos: np.ndarray) -> tuple[float, int, int, list, list, list]:
         """The all-pairs results from a k-d tree: minimum distance [m] and its pair (i < j,
         the first in upper-triangle order on a tie), and the pairs closer than the threshold
         (rows i, cols j, distances [m]) in upper-triangle order."""
@@ -149,13 +152,22 @@ class SeparationMonitor:
         near = near[np.lexsort((near[:, 1], near[:, 0]))]
         dn = _pair_distances(pos, near[:, 0], near[:, 1])
         k = int(np.argmin(dn))
+        if float(dn[k]) >= self.threshold_m:  # the usual tick: nobody is close
+            return float(dn[k]), int(near[k, 0]), int(near[k, 1]), [], [], []
         cand = tree.query_pairs(self.threshold_m * (1.0 + _KD_SLACK), output_type="ndarray")
         if len(cand):
             cand = cand[np.lexsort((cand[:, 1], cand[:, 0]))]
         ci, cj = cand[:, 0], cand[:, 1]
         cd = _pair_distances(pos, ci, cj)
         inside = cd < self.threshold_m
-        return float(dn[k]), int(near[k, 0]), int(near[k, 1]), ci[inside], cj[inside], cd[inside]
+        return (
+            float(dn[k]),
+            int(near[k, 0]),
+            int(near[k, 1]),
+            ci[inside].tolist(),
+            cj[inside].tolist(),
+            cd[inside].tolist(),
+        )
 
     def summary(self) -> dict:
         """``{"threshold_m", "events", "min_separation_m", "min_pair"}`` for summary.json."""
