@@ -32,6 +32,12 @@
     <ixz unit="KG*M2"> 0 </ixz>
     <emptywt unit="KG"> 165 </emptywt>         <!-- structure, engine, avionics, two 12 kg stores -->
     <location name="CG" unit="M"> <x> 1.35 </x> <y> 0 </y> <z> 0 </z> </location>
+    <!-- Weightless unless the tuning's mass / CG uncertainty sweep (issue 18) sets
+         inertia/pointmass-weight-lbs[0] and its location. -->
+    <pointmass name="uncertainty">
+      <weight unit="KG"> 0 </weight>
+      <location unit="M"> <x> 1.35 </x> <y> 0 </y> <z> 0 </z> </location>
+    </pointmass>
   </mass_balance>
 
   <!-- No gear: the aircraft start airborne and uavsim ends them as crashed near the ground. -->
@@ -55,6 +61,7 @@
   </propulsion>
 
   <system file="uav_sensors"/> <!-- issue 12: inner-loop sensors, before the loops that read them -->
+  <system file="gain_schedule"/> <!-- issue 18: generated qbar tables of the inner-loop gains -->
   <system file="uav_fcs"/>
 
   <aerodynamics>

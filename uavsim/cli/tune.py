@@ -59,6 +59,33 @@ def register(subparsers) -> None:
         help="also design for the ends of the airframe's cruise speed band at --alt "
         "(worst case of the three points; about three times slower)",
     )
+    p.add_argument(
+        "--envelope",
+        action="store_true",
+        help="gain-scheduled design over the whole envelope (speed band x 500/2000/4000 m x full / "
+        "near-empty tanks): tune at every grid point, schedule on dynamic pressure, prove the "
+        "margins at grid and mid points and in an uncertainty sweep, fly the corner steps on JSBSim",
+    )
+    p.add_argument(
+        "--install",
+        action="store_true",
+        help="with --envelope: write aircraft/<airframe>/gains.toml and gain_schedule.xml (the shipped files)",
+    )
+    p.add_argument(
+        "--report",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="with --envelope: write plots and report.md to DIR",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --envelope: worker processes (default: all CPUs)",
+    )
+    p.add_argument("--no-sweep", action="store_true", help="with --envelope: skip the uncertainty sweep")
     p.add_argument("--gm-db", type=float, default=GM_DB_DEFAULT, help="gain margin target [dB] (6)")
     p.add_argument("--pm-deg", type=float, default=PM_DEG_DEFAULT, help="phase margin target [deg] (45)")
     p.add_argument(
@@ -81,6 +108,10 @@ def register(subparsers) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.envelope:
+        from uavsim.tuning.envelope_command import run_envelope
+
+        return run_envelope(args)
     from uavsim.tuning.command import run
 
     return run(args)

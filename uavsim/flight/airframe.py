@@ -40,6 +40,7 @@ from uavsim.core.aircraft import AIRCRAFT_DIR
 from uavsim.core.errors import ModelError
 from uavsim.core.frames import FT_TO_M, LBS_TO_KG, M_TO_FT, Origin, psi_to_yaw_enu, yaw_enu_to_psi
 from uavsim.core.state import Commands, UAVState
+from uavsim.flight.schedule import GainSchedule
 
 #: Default JSBSim step [s] (120 Hz; the inner loops run at this rate).
 DEFAULT_DT_S = 1.0 / 120.0
@@ -167,11 +168,19 @@ class AirframeConfig:
         Inner-loop gains, written to ``ap/gains/<name>``.
     guidance : dict[str, float]
         Outer-loop gains (see :class:`uavsim.flight.guidance.GuidanceGains`).
+    schedule : GainSchedule or None
+        The ``[schedule]`` tables (issue 18), whether active or not.
     """
 
     meta: AirframeMeta
     inner: dict[str, float] = field(default_factory=dict)
     guidance: dict[str, float] = field(default_factory=dict)
+    schedule: GainSchedule | None = None
+
+    @property
+    def active_schedule(self) -> GainSchedule | None:
+        """The gain schedule when ``[inner] schedule = 1`` switches it on, else None."""
+        return self.schedule if self.inner.get("schedule", 0.0) > 0.5 else None
 
 
 def gains_path(type_name: str) -> Path:
@@ -228,9 +237,12 @@ def load_config(type_name: str, gains: dict | Path | str | None = None) -> Airfr
         )
         inner = {str(k): float(v) for k, v in data.get("inner", {}).items()}
         guidance = {str(k): float(v) for k, v in data.get("guidance", {}).items()}
+        schedule = GainSchedule.from_mapping(data["schedule"]) if "schedule" in data else None
     except (KeyError, TypeError, ValueError) as exc:
         raise AirframeError(f"{type_name}: bad gains file {base_file}: {exc!r}") from exc
-    return AirframeConfig(meta=meta, inner=inner, guidance=guidance)
+    if inner.get("schedule", 0.0) > 0.5 and schedule is None:
+        raise AirframeError(f"{type_name}: [inner] schedule = 1 but the gains file has no [schedule] table")
+    return AirframeConfig(meta=meta, inner=inner, guidance=guidance, schedule=schedule)
 
 
 def _read_toml(path: Path, type_name: str) -> dict[str, Any]:
@@ -377,6 +389,21 @@ class Airframe:
         self._cmd_p = self._node("ap/roll-rate-cmd-rps")
         self._cmd_thr = self._node("ap/throttle-cmd-norm")
         self.apply_inner_gains(self.config.inner)
+        self._check_schedule()
+
+    def _check_schedule(self) -> None:
+        """The JSBSim tables must be the ones generated from this gains file's ``[schedule]``."""
+        sched = self.config.active_schedule
+        if sched is None:
+            return
+        node = self._pm.get_node("ap/schedule/checksum", False)
+        have = node.get_double_value() if node is not None else math.nan
+        if have != sched.checksum():
+            raise AirframeError(
+                f"{self.type_name}: aircraft/{self.type_name}/gain_schedule.xml was not generated from "
+                f"this gains file's [schedule] (checksum {have} != {sched.checksum()}); regenerate both "
+                f"with `uavsim tune {self.type_name} --envelope --install` or set [inner] schedule = 0"
+            )
 
     # ------------------------------------------------------------------ metadata
     @classmethod
@@ -444,6 +471,47 @@ class Airframe:
             full = self._full_fuel_lbs.setdefault(i, node.get_double_value())
             node.set_double_value(fraction * full)
             i += 1
+
+    def set_mass_perturbation(self, mass_factor: float = 1.0, cg_shift_m: float = 0.0) -> None:
+        """Scale the mass and move the CG with the weightless ``uncertainty`` point mass.
+
+        The point mass gets ``(mass_factor - 1)`` times the current weight (negative for a
+        lighter aircraft) at the station that moves the CG aft by ``cg_shift_m``; the moments
+        of inertia change only by that point mass's own share (the uncertainty sweep of issue
+        18). Call after :meth:`set_fuel_fraction` and before :meth:`trim`.
+
+        Parameters
+        ----------
+        mass_factor : float
+            New mass / current mass [-], in (0.5, 2).
+        cg_shift_m : float
+            Aft CG shift (JSBSim structural +x) [m]; needs ``mass_factor != 1``.
+
+        Raises
+        ------
+        AirframeError
+            If the airframe XML has no point mass.
+        ValueError
+            On a factor out of range, or a CG shift without a mass change.
+        """
+        if not 0.5 < mass_factor < 2.0:
+            raise ValueError(f"mass_factor must be in (0.5, 2), got {mass_factor}")
+        w_node = self._pm.get_node("inertia/pointmass-weight-lbs[0]", False)
+        x_node = self._pm.get_node("inertia/pointmass-location-X-inches[0]", False)
+        if w_node is None or x_node is None:
+            raise AirframeError(f"{self.type_name}: the airframe XML has no uncertainty point mass")
+        w_node.set_double_value(0.0)
+        self._fdm.run_ic()  # mass properties of the unperturbed aircraft
+        w0 = self._fdm["inertia/weight-lbs"]
+        x0 = self._fdm["inertia/cg-x-in"]
+        dw = (mass_factor - 1.0) * w0
+        if dw == 0.0:
+            if cg_shift_m != 0.0:
+                raise ValueError("a CG shift needs a mass change (the point mass moves the CG)")
+            return
+        # (w0 x0 + dw xp) / (w0 + dw) = x0 + shift
+        x_node.set_double_value(x0 + cg_shift_m * M_TO_FT * 12.0 * (w0 + dw) / dw)
+        w_node.set_double_value(dw)
 
     def apply_inner_gains(self, inner: dict[str, float]) -> None:
         """Write inner-loop gains to ``ap/gains/<name>``.

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from math import asin as _asin
 from math import atan as _atan
 from math import cos as _cos
@@ -39,6 +39,7 @@ import numpy as np
 
 from uavsim.core.frames import G0_MPS2
 from uavsim.core.state import Commands, UAVState
+from uavsim.flight.schedule import GainSchedule, qbar_psf
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -218,6 +219,10 @@ class Autopilot:
     trim_nz_g : float
         Body-axis load factor measured in trimmed level flight [g] (JSBSim's ``Nz`` is a little
         below 1 at non-zero alpha); the nz command is offset by ``trim_nz_g - 1``.
+    schedule : GainSchedule, optional
+        Gain schedule (issue 18): every tick, the ``schedule.guidance`` gains are interpolated
+        at the ISA dynamic pressure of the measured true airspeed and altitude and replace
+        those of ``gains``.
 
     Attributes
     ----------
@@ -233,12 +238,22 @@ class Autopilot:
         the last call.
     """
 
-    def __init__(self, gains: GuidanceGains, trim_throttle: float, trim_nz_g: float = 1.0) -> None:
+    def __init__(
+        self,
+        gains: GuidanceGains,
+        trim_throttle: float,
+        trim_nz_g: float = 1.0,
+        schedule: GainSchedule | None = None,
+    ) -> None:
         if not (0.0 <= trim_throttle <= 1.0):
             raise ValueError(f"trim_throttle must be in [0, 1], got {trim_throttle}")
         if not (0.8 <= trim_nz_g <= 1.2):
             raise ValueError(f"trim_nz_g must be close to 1, got {trim_nz_g}")
         self.nz_offset_g = float(trim_nz_g) - 1.0
+        names = {f.name for f in fields(GuidanceGains)}
+        if schedule is not None and not set(schedule.guidance) <= names:
+            raise ValueError(f"schedule has unknown guidance gains {sorted(set(schedule.guidance) - names)}")
+        self._schedule = schedule
         self.gains = gains
         self.trim_throttle = float(trim_throttle)
         self.reset()
@@ -252,6 +267,8 @@ class Autopilot:
     def gains(self, gains: GuidanceGains) -> None:
         gains.validate()
         self._gains = gains
+        # The scheduled gains are written into this copy each tick (no allocation per tick).
+        self._sched_gains = replace(gains) if self._schedule is not None else gains
         # Bank beyond the limit (transients) must not blow up the 1/cos(phi) compensation.
         self._cos_phi_floor = math.cos(gains.max_bank_rad + math.radians(10.0))
 
@@ -260,8 +277,25 @@ class Autopilot:
         """Autopilot with the airframe type's gains file and its current trim (throttle, nz)."""
         cfg = airframe.config
         return cls(
-            GuidanceGains.from_mapping(cfg.guidance, cfg.meta), airframe.trim_throttle, airframe.trim_nz_g
+            GuidanceGains.from_mapping(cfg.guidance, cfg.meta),
+            airframe.trim_throttle,
+            airframe.trim_nz_g,
+            schedule=cfg.active_schedule,
         )
+
+    def scheduled_gains(self, qbar: float) -> GuidanceGains:
+        """The gains flown at dynamic pressure ``qbar`` [lbf/ft^2] (the constants without a schedule).
+
+        The returned object is reused by the next call; copy it to keep it.
+        """
+        sched = self._schedule
+        if sched is None:
+            return self._gains
+        i, w = sched.segment(qbar)
+        g = self._sched_gains
+        for name, v in sched.guidance.items():
+            setattr(g, name, (1.0 - w) * v[i] + w * v[i + 1])
+        return g
 
     def reset(self) -> None:
         """Zero the integrators and forget the shaped references (e.g. after a re-trim)."""
@@ -386,6 +420,8 @@ class Autopilot:
         alt = s.alt_msl_m
         t = 1.0 - 2.25577e-5 * (alt if alt > 0.0 else 0.0)
         sigma = t**4.2559 if t > 0.05 else 0.0
+        if self._schedule is not None:
+            g = self.scheduled_gains(qbar_psf(v_tas, sigma))
         if g.stall_speed_eas_mps > 0.0 and g.min_speed_stall_factor > 0.0:
             v_floor = g.min_speed_stall_factor * g.stall_speed_eas_mps / _sqrt(sigma if t > 0.05 else 0.05)
             if v_cmd_mps < v_floor:

@@ -30,6 +30,7 @@ aileron's roll authority per unit input and is a constant the roll-rate integrat
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 import warnings
@@ -41,6 +42,7 @@ import control as ct
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import optimize
+from scipy.linalg import block_diag
 
 from uavsim.core.frames import G0_MPS2
 from uavsim.tuning.linmodel import LinearAirframe, fcs_actuator_lags
@@ -523,9 +525,7 @@ class LoopBuilder:
             blocks.extend(self._controller(j))
         for j in closed:
             blocks.append(_gain_block([[1.0]], [f"{j}_c"], f"{j}_in", f"join_{j}"))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return ct.interconnect(blocks, inputs=inputs, outputs=outputs, check_unused=False)
+        return linear_interconnect(blocks, inputs, outputs)
 
     def loop_transfer(self, spec: LoopSpec) -> ct.StateSpace:
         """Loop transfer ``L`` broken at the loop's joint (negative-feedback convention)."""
@@ -568,6 +568,60 @@ class LoopBuilder:
         resp = ct.forced_response(sys, T=t_s, U=u)
         y = np.asarray(resp.outputs)
         return {"h": y[0], "V": y[1]}
+
+
+def linear_interconnect(blocks: list[ct.StateSpace], inputs: list[str], outputs: list[str]) -> ct.StateSpace:
+    """Interconnection of LTI blocks by signal name, solved in closed form.
+
+    Same result as ``control.interconnect(blocks, inputs=..., outputs=..., check_unused=False)``
+    (tests/test_gain_schedule.py compares them), about fifty times faster: that function
+    linearises the interconnection numerically, this one eliminates the algebraic loop
+    ``y = C x + D (K y + E r)`` directly. A block input named like another block's output is
+    driven by it; one named in ``inputs`` is an external input; any other input is zero.
+    ``outputs`` name block outputs.
+    """
+    a_l, b_l, c_l, d_l = [], [], [], []
+    in_names: list[str] = []
+    out_names: list[str] = []
+    for blk in blocks:
+        a_l.append(np.asarray(blk.A, float))
+        b_l.append(np.asarray(blk.B, float))
+        c_l.append(np.asarray(blk.C, float))
+        d_l.append(np.asarray(blk.D, float))
+        in_names.extend(blk.input_labels)
+        out_names.extend(blk.output_labels)
+    a = block_diag(*a_l) if any(x.size for x in a_l) else np.zeros((0, 0))
+    nx = a.shape[0]
+    nu, ny = len(in_names), len(out_names)
+    b = np.zeros((nx, nu))
+    c = np.zeros((ny, nx))
+    d = np.zeros((ny, nu))
+    ix = iu = iy = 0
+    for ab, bb, cb, db in zip(a_l, b_l, c_l, d_l):
+        n, m, p = ab.shape[0], bb.shape[1], cb.shape[0]
+        b[ix : ix + n, iu : iu + m] = bb
+        c[iy : iy + p, ix : ix + n] = cb
+        d[iy : iy + p, iu : iu + m] = db
+        ix, iu, iy = ix + n, iu + m, iy + p
+    out_at = {name: i for i, name in enumerate(out_names)}
+    k = np.zeros((nu, ny))
+    e = np.zeros((nu, len(inputs)))
+    ext_at = {name: i for i, name in enumerate(inputs)}
+    for i, name in enumerate(in_names):
+        if name in out_at:
+            k[i, out_at[name]] = 1.0
+        elif name in ext_at:
+            e[i, ext_at[name]] = 1.0
+    # y = C x + D K y + D E r  ->  y = M (C x + D E r)
+    m_inv = np.linalg.solve(np.eye(ny) - d @ k, np.eye(ny))
+    cy = m_inv @ c
+    dy = m_inv @ d @ e
+    a_cl = a + b @ k @ cy
+    b_cl = b @ k @ dy + b @ e
+    sel = np.zeros((len(outputs), ny))
+    for i, name in enumerate(outputs):
+        sel[i, out_at[name]] = 1.0
+    return ct.ss(a_cl, b_cl, sel @ cy, sel @ dy, inputs=list(inputs), outputs=list(outputs))
 
 
 # ---------------------------------------------------------------------- metrics
@@ -751,6 +805,7 @@ def tune(
     max_evals_per_loop: int = 120,
     progress: Callable[[str], None] | None = None,
     extra_models: tuple[LinearAirframe, ...] = (),
+    hold: tuple[str, ...] = (),
 ) -> TuningResult:
     """Optimise the loop gains, inner loops first, to the margin / overshoot targets.
 
@@ -781,6 +836,8 @@ def tune(
         Further flight conditions (e.g. the ends of the speed band) designed for at the same
         time: each evaluation takes the worst cost over ``model`` and these, so one set of
         (qbar-scheduled) gains meets the targets at all of them.
+    hold : tuple of str
+        Gain keys kept at their starting values (not searched).
 
     Returns
     -------
@@ -806,7 +863,9 @@ def tune(
         return [LoopBuilder(m, g["inner"], g["guidance"], guidance_dt_s, lags) for m in models]
 
     for spec in LOOPS:
-        if spec.name not in names:
+        if hold:
+            spec = dataclasses.replace(spec, gains=tuple(g for g in spec.gains if g[1] not in hold))
+        if spec.name not in names or not spec.gains:
             for i, b in enumerate(builders(gains)):
                 wc_of[i][spec.name] = loop_metrics(b, spec, bandwidth=False).wc_rps
             continue
@@ -921,8 +980,15 @@ def write_gains(path: Path, base: Path, result: TuningResult, header: str = "") 
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"gains file {base} is not valid TOML: {exc}") from exc
     keys = tuned_keys()
+    # A point design is flown as constants: a [schedule] the base file may hold is switched off
+    # (uavsim tune --envelope writes the schedule and switches it on again).
+    inner_new = dict(result.inner)
+    inner_new["schedule"] = 0.0
+    base_data = tomllib.loads(text)
+    if "schedule" in base_data.get("inner", {}) or "schedule" in base_data:
+        keys["inner"].add("schedule")
     new = {
-        "inner": {k: v for k, v in result.inner.items() if k in keys["inner"]},
+        "inner": {k: v for k, v in inner_new.items() if k in keys["inner"]},
         "guidance": {k: v for k, v in result.guidance.items() if k in keys["guidance"]},
     }
     lines = text.splitlines()
@@ -988,6 +1054,7 @@ __all__ = [
     "LoopMetrics",
     "LOOPS",
     "LoopSpec",
+    "linear_interconnect",
     "margins",
     "min_damping",
     "step_figures",

@@ -153,6 +153,10 @@ def linearize_airframe(
     speed_mps: float | None = None,
     gains=None,
     origin: Origin = TUNING_ORIGIN,
+    fuel_fraction: float = 1.0,
+    mass_factor: float = 1.0,
+    cg_shift_mac: float = 0.0,
+    engine_tau_s: float | None = None,
 ) -> tuple[LinearAirframe, Airframe]:
     """Trim an airframe in level flight and linearise the bare airframe there.
 
@@ -168,6 +172,13 @@ def linearize_airframe(
         Gains override passed to :class:`~uavsim.flight.airframe.Airframe`.
     origin : Origin
         Local frame origin (ground level).
+    fuel_fraction : float
+        Fuel load as a fraction of full tanks [0, 1].
+    mass_factor, cg_shift_mac : float
+        Mass scale [-] and aft CG shift [fraction of the MAC] of the uncertainty sweep
+        (:meth:`~uavsim.flight.airframe.Airframe.set_mass_perturbation`).
+    engine_tau_s : float, optional
+        Engine lag [s] to use instead of identifying it (:func:`identify_engine_lag`).
 
     Returns
     -------
@@ -185,6 +196,10 @@ def linearize_airframe(
         JSBSim returned an unexpected or non-finite model.
     """
     af = Airframe(type_name, origin, gains=gains)
+    if fuel_fraction != 1.0:
+        af.set_fuel_fraction(fuel_fraction)
+    if mass_factor != 1.0 or cg_shift_mac != 0.0:
+        af.set_mass_perturbation(mass_factor, cg_shift_mac * af.get_property("metrics/cbarw-ft") * FT_TO_M)
     alt = 2000.0 if alt_m is None else float(alt_m)
     v = af.cruise_speed_mps if speed_mps is None else float(speed_mps)
     af.trim(np.array([0.0, 0.0, alt]), yaw_rad=0.0, airspeed_mps=v)
@@ -200,7 +215,11 @@ def linearize_airframe(
     finally:
         af.set_property("ap/engaged", 1.0)
     a, b = _to_si(np.asarray(a_j, float), np.asarray(b_j, float), names)
-    tau = identify_engine_lag(type_name, alt, v, gains=gains, origin=origin)
+    tau = (
+        identify_engine_lag(type_name, alt, v, gains=gains, origin=origin, fuel_fraction=fuel_fraction)
+        if engine_tau_s is None
+        else float(engine_tau_s)
+    )
     model = LinearAirframe(
         type_name=type_name,
         alt_m=alt,
@@ -227,6 +246,7 @@ def identify_engine_lag(
     origin: Origin = TUNING_ORIGIN,
     step: float = 0.05,
     window_s: float = 5.0,
+    fuel_fraction: float = 1.0,
 ) -> float:
     """Time constant ``tau`` of the thrust response to throttle, ``K / (tau s + 1)^2`` [s].
 
@@ -241,6 +261,8 @@ def identify_engine_lag(
         If the thrust does not respond to the throttle.
     """
     af = Airframe(type_name, origin, gains=gains)
+    if fuel_fraction != 1.0:
+        af.set_fuel_fraction(fuel_fraction)
     af.trim(np.array([0.0, 0.0, alt_m]), yaw_rad=0.0, airspeed_mps=speed_mps)
     af.set_property("ap/engaged", 0.0)
     t0 = af.get_property("propulsion/engine/thrust-lbs")
