@@ -22,11 +22,11 @@ from uavsim.flight.guidance import Autopilot, GuidanceGains
 from uavsim.flight.schedule import GainSchedule, qbar_psf
 from uavsim.tuning.design import LOOPS, LoopBuilder, Targets, _gain_block, linear_interconnect
 from uavsim.tuning.envelope import (
+    N_SPEEDS,
     Condition,
     check_point,
     disk_margin,
     fit_schedule,
-    N_SPEEDS,
     grid_conditions,
     mid_conditions,
     scheduled_gains,
@@ -120,8 +120,9 @@ def test_gains_file_round_trip_and_checksum(tmp_path):
     assert data["inner"]["schedule"] == 1.0
     assert GainSchedule.from_mapping(data["schedule"]) == s
     assert with_schedule(text, s) == text  # idempotent
-    xml = schedule_xml(s, "ew_uav", "test")
-    assert f"{s.checksum():.1f}" in xml and "--" not in xml.split("-->")[0][4:]
+    xml = schedule_xml(s, "ew_uav", "uavsim tune ew_uav --envelope --install")
+    comment = xml.split("<!--", 1)[1].split("-->", 1)[0]
+    assert f"{s.checksum():.1f}" in xml and "--" not in comment  # "--" is illegal in XML comments
     # A gains file whose schedule is not the generated tables' refuses to fly.
     p = tmp_path / "g.toml"
     p.write_text(text)
@@ -193,15 +194,13 @@ def test_schedule_switch_off_flies_the_constants():
 def _sample_conditions(type_name: str) -> list[Condition]:
     grid = grid_conditions(type_name)
     mids = mid_conditions(type_name)
-    # Slowest-highest, fastest-lowest (extremes of qbar), one near-empty grid point, two mid-points.
-    pick = [
+    # Slowest-highest and fastest-lowest (the ends of the qbar range) and a near-empty mid-point;
+    # tune --envelope checks every point, this keeps a sample in the default suite.
+    return [
         min((c for c in grid if c.alt_m == 4000.0 and c.fuel_fraction == 1.0), key=lambda c: c.speed_mps),
         max((c for c in grid if c.alt_m == 500.0 and c.fuel_fraction == 1.0), key=lambda c: c.speed_mps),
-        next(c for c in grid if c.alt_m == 2000.0 and c.fuel_fraction < 1.0),
-        mids[len(mids) // 3],
         mids[-1],
     ]
-    return pick
 
 
 @pytest.mark.parametrize("type_name", TYPES)

@@ -240,8 +240,11 @@ def test_written_file_keeps_other_tables(tuned):
     assert new["meta"] == base["meta"]
     keys = tuned_keys()
     for key, value in base["inner"].items():
-        if key not in keys["inner"]:
+        if key not in keys["inner"] and key != "schedule":
             assert new["inner"][key] == value
+    # A point design flies its constants: the base file's gain schedule is switched off.
+    assert new["inner"].get("schedule", 0.0) == 0.0
+    assert new.get("schedule") == base.get("schedule")
     assert keys["inner"] <= set(new["inner"])
     # [guidance] holds the tuned gains (and what was there), never the [meta] limits.
     assert set(new["guidance"]) == keys["guidance"] | set(base.get("guidance", {}))
