@@ -6,6 +6,12 @@ grid. Case ``i`` (``point * runs + run``) gets the seed
 number of workers or the backend, and the same across sweep points (common random
 numbers: two points differ by their parameters, not by their luck).
 
+A ``vary`` list (``--vary KEY=uniform:LO:HI``, :func:`parse_vary`) draws a value of a key
+per case from that case's seed -- its own stream per key, ``SeedSequence(seed,
+spawn_key=(VARY_STREAM, crc32(key)))``, so the draw neither consumes nor shifts the run's
+own random numbers and is the same whatever the other varied keys -- and records it in the
+case's ``overrides`` (``batch.csv``). Like the seeds, draws are common across sweep points.
+
 Every case's outcome is appended to ``OUT/batch.csv`` as it finishes (one line, flushed
 and fsync'ed), so an interrupted batch loses nothing done and ``resume=True`` runs only
 the cases without a line. ``OUT/batch.json`` records what the batch is (scenario, seed,
@@ -32,6 +38,7 @@ import time
 import tomllib
 import traceback
 import uuid
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,6 +93,100 @@ class CaseSpec:
 
 # --------------------------------------------------------------------------------------
 # planning
+
+#: First word of the spawn key of every ``--vary`` stream (ASCII "vary"): keeps the draws
+#: apart from the streams the run itself spawns from its seed.
+VARY_STREAM = 0x76617279
+
+#: ``--vary`` distributions.
+VARY_KINDS = ("uniform", "normal", "choice")
+
+
+@dataclass(frozen=True)
+class Vary:
+    """A scenario key drawn per case: ``kind`` ``uniform`` (``args`` = lo, hi), ``normal``
+    (mean, standard deviation) or ``choice`` (the values, equally likely)."""
+
+    key: str
+    kind: str
+    args: tuple[Any, ...]
+
+    def text(self) -> str:
+        """The ``KEY=KIND:ARGS`` form (for the manifest and messages)."""
+        sep = "," if self.kind == "choice" else ":"
+        return f"{self.key}={self.kind}:{sep.join(str(a) for a in self.args)}"
+
+
+def parse_vary(item: str) -> Vary:
+    """``"environment.wind_from_deg=uniform:0:360"`` -> :class:`Vary`.
+
+    Forms: ``uniform:LO:HI`` (LO < HI), ``normal:MEAN:SD`` (SD >= 0),
+    ``choice:A,B,...`` (values parsed as TOML literals, a bare word is a string).
+
+    Raises
+    ------
+    BatchError
+        On a malformed item (one line).
+    """
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    kind, colon, rest = text.strip().partition(":")
+    if not sep or not key or not colon or kind not in VARY_KINDS:
+        raise BatchError(
+            f"--vary {item!r}: expected KEY=uniform:LO:HI, KEY=normal:MEAN:SD or KEY=choice:A,B,..."
+        )
+    if kind == "choice":
+        vals = tuple(_literal(v) for v in rest.split(",") if v.strip())
+        if not vals:
+            raise BatchError(f"--vary {item!r}: choice needs at least one value")
+        return Vary(key, kind, vals)
+    parts = rest.split(":")
+    try:
+        a, b = (float(x) for x in parts) if len(parts) == 2 else (math.nan, math.nan)
+    except ValueError:
+        a = b = math.nan
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise BatchError(f"--vary {item!r}: {kind} needs two finite numbers, {kind}:A:B")
+    if kind == "uniform" and not a < b:
+        raise BatchError(f"--vary {item!r}: uniform needs LO < HI")
+    if kind == "normal" and b < 0:
+        raise BatchError(f"--vary {item!r}: normal needs SD >= 0")
+    return Vary(key, kind, (a, b))
+
+
+def _literal(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def draw_varied(seed: int, vary: Sequence[Vary]) -> dict[str, Any]:
+    """The values of the varied keys for the case with this seed (module docstring).
+
+    Parameters
+    ----------
+    seed : int
+        The case's seed.
+    vary : sequence of Vary
+        The varied keys.
+
+    Returns
+    -------
+    dict
+        Key -> drawn value (floats rounded to 1e-6 so that ``--set`` reproduces a case).
+    """
+    out: dict[str, Any] = {}
+    for v in vary:
+        ss = np.random.SeedSequence(seed, spawn_key=(VARY_STREAM, zlib.crc32(v.key.encode())))
+        rng = np.random.default_rng(ss)
+        if v.kind == "uniform":
+            out[v.key] = round(float(rng.uniform(v.args[0], v.args[1])), 6)
+        elif v.kind == "normal":
+            out[v.key] = round(float(rng.normal(v.args[0], v.args[1])), 6)
+        else:
+            out[v.key] = v.args[int(rng.integers(len(v.args)))]
+    return out
 
 
 def case_seeds(seed: int, runs: int) -> list[int]:
@@ -147,18 +248,27 @@ def plan_cases(
     seed: int,
     overrides: Mapping[str, Any] | None = None,
     points: Sequence[Mapping[str, Any]] | None = None,
+    vary: Sequence[Vary] = (),
 ) -> list[CaseSpec]:
     """All cases of a batch: ``runs`` per sweep point, each point's overrides on top of
-    the common ``overrides`` (a key may not be both set and swept)."""
+    the common ``overrides``, then the case's drawn ``vary`` values (:func:`draw_varied`);
+    a key may be only one of set, swept and varied."""
     overrides = dict(overrides or {})
     points = list(points) if points else [{}]
+    varied = [v.key for v in vary]
+    if len(set(varied)) != len(varied):
+        raise BatchError(f"--vary: {sorted(k for k in varied if varied.count(k) > 1)[0]!r} is varied twice")
     for p in points:
         both = sorted(set(p) & set(overrides))
         if both:
             raise BatchError(f"{both[0]!r} is both set with --set and swept; drop one")
+        both = sorted(set(varied) & (set(p) | set(overrides)))
+        if both:
+            raise BatchError(f"{both[0]!r} is both varied and set or swept; drop one")
     seeds = case_seeds(seed, runs)
+    draws = [draw_varied(s, vary) for s in seeds]
     return [
-        CaseSpec(pi * runs + r, pi, r, seeds[r], {**overrides, **p})
+        CaseSpec(pi * runs + r, pi, r, seeds[r], {**overrides, **p, **draws[r]})
         for pi, p in enumerate(points)
         for r in range(runs)
     ]
@@ -350,6 +460,7 @@ def _manifest(
     runs: int,
     overrides: Mapping[str, Any],
     points: Sequence[Mapping[str, Any]] | None,
+    vary: Sequence[Vary] = (),
 ) -> dict[str, Any]:
     m = {
         "scenario": str(scenario),
@@ -358,6 +469,8 @@ def _manifest(
         "overrides": dict(overrides),
         "sweep": list(points) if points else None,
     }
+    if vary:  # absent without --vary: manifests of earlier batches still resume
+        m["vary"] = [v.text() for v in vary]
     return json.loads(json.dumps(m))
 
 
@@ -366,7 +479,8 @@ def _check_manifest(path: Path, want: dict[str, Any]) -> None:
         have = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise BatchError(f"{path}: cannot read the batch description: {exc}") from None
-    for k, v in want.items():
+    for k in sorted(set(want) | {"vary"}):
+        v = want.get(k)
         if have.get(k) != v:
             raise BatchError(
                 f"cannot resume {path.parent}: {k} was {have.get(k)!r}, now {v!r} "
@@ -389,9 +503,17 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
     return (max(0.0, mid - half), min(1.0, mid + half))
 
 
-def aggregate(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+def _min_separation(row: Mapping[str, Any]) -> float | None:
+    """The case's minimum pairwise separation [m] from its summary's ``separation`` block."""
+    sep = (row.get("summary") or {}).get("separation")
+    return _num(sep.get("min_separation_m")) if isinstance(sep, Mapping) else None
+
+
+def aggregate(rows: Sequence[Mapping[str, Any]], varied: Sequence[str] = ()) -> list[dict[str, Any]]:
     """Per sweep point: case counts, success rate with its 95 % Wilson interval, losses,
-    arrival spread and mission time (means and extremes over the cases that ran)."""
+    arrival spread, mission time and minimum separation (means and extremes over the cases
+    that ran). Keys in ``varied`` (drawn per case) leave the point's ``overrides`` and are
+    reported under ``varied`` by their range over the cases."""
     out = []
     for point in sorted({r["point"] for r in rows}):
         rs = sorted((r for r in rows if r["point"] == point), key=lambda r: r["case"])
@@ -401,7 +523,7 @@ def aggregate(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         lo, hi = wilson_interval(k, len(succ))
         agg: dict[str, Any] = {
             "point": point,
-            "overrides": rs[0]["overrides"],
+            "overrides": {k_: v for k_, v in rs[0]["overrides"].items() if k_ not in varied},
             "cases": len(rs),
             "ok": len(ok),
             "failed": len(rs) - len(ok),
@@ -417,6 +539,19 @@ def aggregate(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
                 if vals.size == 0
                 else {"mean": float(vals.mean()), "min": float(vals.min()), "max": float(vals.max())}
             )
+        seps = [x for x in (_min_separation(r) for r in ok) if x is not None]
+        if seps:  # absent when no run reports separation (no formation, no monitor)
+            agg["min_separation_m"] = {"mean": float(np.mean(seps)), "min": float(min(seps))}
+        if varied:
+            agg["varied"] = {}
+            for key in varied:
+                vals_ = [r["overrides"].get(key) for r in rs]
+                nums = [float(x) for x in vals_ if isinstance(x, (int, float)) and not isinstance(x, bool)]
+                agg["varied"][key] = (
+                    {"min": min(nums), "max": max(nums)}
+                    if len(nums) == len(vals_)
+                    else sorted(map(str, vals_))
+                )
         out.append(agg)
     return out
 
@@ -450,6 +585,7 @@ def run_batch(
     workers: int = 1,
     overrides: Mapping[str, Any] | None = None,
     sweep: Sequence[Mapping[str, Any]] | None = None,
+    vary: Sequence[Vary] = (),
     resume: bool = False,
     retry_failed: bool = False,
     case_fn: CaseFn | None = None,
@@ -478,6 +614,8 @@ def run_batch(
         Dotted-key scenario overrides for every case (``--set``).
     sweep : sequence of mappings
         Sweep grid points (:func:`load_sweep`); each multiplies the cases.
+    vary : sequence of Vary
+        Keys drawn per case from its seed (:func:`parse_vary`, :func:`draw_varied`).
     resume : bool
         Continue a batch in ``out_dir``: run only cases without a row. Without it an
         existing ``batch.csv`` is an error (nothing is overwritten).
@@ -511,11 +649,11 @@ def run_batch(
     if retry_failed and not resume:
         raise BatchError("--retry-failed needs --resume")
     scenario = Path(scenario).resolve()
-    cases = plan_cases(runs, seed, overrides, sweep)
+    cases = plan_cases(runs, seed, overrides, sweep, vary)
     validate_cases(scenario, cases)
     out = Path(out_dir)
     log = ResultLog(out / "batch.csv")
-    manifest = _manifest(scenario, seed, runs, overrides or {}, sweep)
+    manifest = _manifest(scenario, seed, runs, overrides or {}, sweep, vary)
     if log.path.exists() and not resume:
         raise BatchError(f"{log.path} exists: pass --resume to continue that batch, or choose another --out")
     try:
@@ -550,7 +688,7 @@ def run_batch(
     finally:
         bar.close()
     ordered = [rows[c.case] for c in cases if c.case in rows]
-    agg = aggregate(ordered)
+    agg = aggregate(ordered, [v.key for v in vary])
     apath = out / "aggregate.json"
     apath.write_text(json.dumps(agg, indent=2) + "\n", encoding="utf-8")
     return BatchResult(ordered, agg, len(todo), log.path, apath)

@@ -64,6 +64,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="TOML sweep file: a [grid] table of dotted keys -> arrays of values",
     )
+    p.add_argument(
+        "--vary",
+        action="append",
+        default=[],
+        metavar="KEY=DIST",
+        help="draw a scenario value per case from its seed and record it in batch.csv: "
+        "uniform:LO:HI, normal:MEAN:SD or choice:A,B,... "
+        "(e.g. --vary environment.wind_from_deg=uniform:0:360; repeatable)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the batch in DIR: run only missing cases")
     p.add_argument("--retry-failed", action="store_true", help="with --resume, also re-run failed cases")
     dist = p.add_mutually_exclusive_group()
@@ -95,7 +104,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _batch(args: argparse.Namespace) -> int:
-    from uavsim.batch.campaign import load_sweep, run_batch
+    from uavsim.batch.campaign import load_sweep, parse_vary, run_batch
     from uavsim.cli.paths import output_dir
     from uavsim.cli.run import parse_overrides
     from uavsim.core.errors import UserError
@@ -104,6 +113,7 @@ def _batch(args: argparse.Namespace) -> int:
     if args.runs < 1:  # before anything is created on disk
         raise UserError(f"--runs must be >= 1, got {args.runs}")
     overrides = parse_overrides(args.overrides)
+    vary = [parse_vary(v) for v in args.vary]
     base = load_scenario(args.scenario, overrides)  # one clear line on a bad file or --set key
     workers = args.workers if args.workers is not None else _cpus()
     seed = args.seed if args.seed is not None else base.seed
@@ -118,6 +128,7 @@ def _batch(args: argparse.Namespace) -> int:
         workers=workers,
         overrides=overrides,
         sweep=sweep,
+        vary=vary,
         resume=args.resume,
         retry_failed=args.retry_failed,
         backend=backend,
@@ -165,6 +176,9 @@ def print_aggregate(agg: list[dict[str, Any]], title: str) -> None:
         "mission s",
         "sim s",
     ]
+    with_sep = any("min_separation_m" in a for a in agg)
+    if with_sep:
+        cols.append("min sep m")
     for col in cols:
         t.add_column(col, justify="left" if col == "sweep" else "right")
 
@@ -187,8 +201,16 @@ def print_aggregate(agg: list[dict[str, Any]], title: str) -> None:
             mean(a["mission_time_s"]),
             mean(a["sim_time_s"]),
         ]
+        if with_sep:
+            sep = a.get("min_separation_m")
+            cells.append("n/a" if sep is None else f"{sep['min']:.1f}")
         if swept:
             cells = [str(a["point"]), ", ".join(f"{k}={a['overrides'][k]}" for k in swept)] + cells
         t.add_row(*cells)
     # a log file or pipe gets the whole table, not one cut to 80 columns
-    Console(width=None if sys.stdout.isatty() else 200).print(t)
+    console = Console(width=None if sys.stdout.isatty() else 200)
+    console.print(t)
+    for a in agg:
+        for key, rng in (a.get("varied") or {}).items():
+            what = f"{rng['min']:g} .. {rng['max']:g}" if isinstance(rng, dict) else ", ".join(rng)
+            console.print(f"point {a['point']}: {key} drawn per case over {what} (values in batch.csv)")
