@@ -365,6 +365,121 @@ def travel_time_s(r: RouteOption, v_air_mps: float, wind_enu_mps: Sequence[float
     return float(np.sum(leg_times_s(r, v_air_mps, wind_enu_mps)))
 
 
+def path_time_s(
+    points_xy_m: Sequence[Sequence[float]] | np.ndarray,
+    v_air_mps: float,
+    wind_enu_mps: Sequence[float] | None = None,
+) -> float:
+    """Time to fly a polyline at one airspeed, from the ground speed along each leg.
+
+    The planner-side time estimate: each leg ``k`` of length ``L_k`` on course ``chi_k`` takes
+    ``L_k / g_k`` with ``g_k = w_a + sqrt(v^2 - w_c^2)`` (:func:`ground_speed_mps`, the aircraft
+    crabs to hold the track). In still air (``wind_enu_mps`` None or zero) it is exactly
+    ``L / v`` with ``L`` the summed horizontal length, the number the still-air code computes.
+
+    Parameters
+    ----------
+    points_xy_m : (n, >=2) array_like
+        Polyline vertices, ENU [m] (only east and north are used), n >= 1.
+    v_air_mps : float
+        True airspeed [m/s] (> 0).
+    wind_enu_mps : sequence of float, optional
+        The forecast wind (east, north) [m/s]; None = still air.
+
+    Returns
+    -------
+    float
+        Flight time [s]; inf if some leg cannot be flown against the wind.
+    """
+    pts = np.asarray(points_xy_m, dtype=float)
+    if pts.ndim != 2 or pts.shape[0] < 1 or pts.shape[1] < 2:
+        raise InvalidInput(f"path_time_s needs an (n, 2+) array of points, got shape {pts.shape}")
+    if not v_air_mps > 0:
+        raise InvalidInput(f"airspeed must be > 0, got {v_air_mps!r}")
+    d = np.diff(pts[:, :2], axis=0)
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    if wind_enu_mps is None or (wind_enu_mps[0] == 0.0 and wind_enu_mps[1] == 0.0):
+        return float(np.sum(lengths)) / v_air_mps
+    t = 0.0
+    for (dx, dy), length in zip(d, lengths):
+        if length <= 0.0:
+            continue
+        g = ground_speed_mps(v_air_mps, math.atan2(float(dy), float(dx)), wind_enu_mps)
+        if g <= 0.0:
+            return math.inf
+        t += float(length) / g
+    return t
+
+
+def mean_ground_speed_mps(v_air_mps: float, wind_enu_mps: Sequence[float] | None = None) -> float:
+    """Ground speed averaged over all track courses (distance / time: the harmonic mean).
+
+    What a leg of unknown direction, or a route whose legs point every way evenly, makes
+    good: the same average :func:`leg_times_s` uses for an orbit leg.
+
+    Parameters
+    ----------
+    v_air_mps : float
+        True airspeed [m/s].
+    wind_enu_mps : sequence of float, optional
+        Wind (east, north) [m/s]; None or zero = still air (returns ``v_air_mps``).
+
+    Returns
+    -------
+    float
+        Mean ground speed [m/s]; 0 if some course cannot be flown against the wind.
+    """
+    if wind_enu_mps is None or (wind_enu_mps[0] == 0.0 and wind_enu_mps[1] == 0.0):
+        return v_air_mps
+    inv = 0.0
+    for j in range(_ORBIT_SAMPLES):
+        g = ground_speed_mps(v_air_mps, 2.0 * math.pi * j / _ORBIT_SAMPLES, wind_enu_mps)
+        if g <= 0.0:
+            return 0.0
+        inv += 1.0 / g
+    return _ORBIT_SAMPLES / inv
+
+
+def ground_range_m(
+    air_range_m: float,
+    v_air_mps: float,
+    wind_enu_mps: Sequence[float] | None = None,
+    course_rad: float | None = None,
+) -> float:
+    """Ground distance the fuel covers, from the still-air range at one airspeed.
+
+    The fuel buys flight time ``air_range / v``; along course ``chi`` that time covers
+    ``air_range * g(chi) / v`` of ground (:func:`ground_speed_mps`); with no course, the
+    course-averaged :func:`mean_ground_speed_mps`. Still air returns ``air_range_m`` itself.
+
+    Parameters
+    ----------
+    air_range_m : float
+        Still-air range at ``v_air_mps`` [m] (may be inf).
+    v_air_mps : float
+        True airspeed the range is flown at [m/s].
+    wind_enu_mps : sequence of float, optional
+        Forecast wind (east, north) [m/s]; None = still air.
+    course_rad : float, optional
+        Track [rad], ENU angle from east, counter-clockwise; None = any course.
+
+    Returns
+    -------
+    float
+        Ground range [m].
+    """
+    if wind_enu_mps is None or (wind_enu_mps[0] == 0.0 and wind_enu_mps[1] == 0.0):
+        return air_range_m
+    if not math.isfinite(air_range_m):
+        return air_range_m
+    g = (
+        mean_ground_speed_mps(v_air_mps, wind_enu_mps)
+        if course_rad is None
+        else ground_speed_mps(v_air_mps, course_rad, wind_enu_mps)
+    )
+    return air_range_m * g / v_air_mps
+
+
 def _airspeed_for_time(r: RouteOption, t_s: float, v_lo: float, v_hi: float, wind: Sequence[float]) -> float:
     """Bisection for ``T(v) = t_s`` on ``[v_lo, v_hi]`` (T decreases with v)."""
     lo, hi = v_lo, v_hi
@@ -375,6 +490,58 @@ def _airspeed_for_time(r: RouteOption, t_s: float, v_lo: float, v_hi: float, win
         else:
             hi = mid
     return 0.5 * (lo + hi)
+
+
+def airspeed_for_time(
+    r: RouteOption, t_s: float, v_lo_mps: float, v_hi_mps: float, wind_enu_mps: Sequence[float] | None = None
+) -> float:
+    """The constant airspeed that flies route ``r`` in ``t_s``, within ``[v_lo, v_hi]``.
+
+    Solves ``T(v) = t_s`` with ``T(v) = sum_k L_k / g_k(v)`` (:func:`travel_time_s`, ground
+    speed along each leg in the wind), ``T`` decreasing in ``v``; an unreachable time gives the
+    nearer bound (``v_hi`` when even it is too slow, ``v_lo`` when even it is too fast). Still
+    air (or no leg courses): ``L / t_s`` clipped to the band.
+
+    Parameters
+    ----------
+    r : RouteOption
+        The route (leg lengths [m] and courses [rad, ENU from east, CCW] for wind).
+    t_s : float
+        Time to take [s] (> 0).
+    v_lo_mps, v_hi_mps : float
+        Airspeed band [m/s], ``0 < v_lo <= v_hi``.
+    wind_enu_mps : sequence of float, optional
+        Forecast wind (east, north) [m/s].
+
+    Returns
+    -------
+    float
+        True airspeed [m/s].
+    """
+    if not (t_s > 0 and 0 < v_lo_mps <= v_hi_mps):
+        raise InvalidInput(
+            f"airspeed_for_time needs t > 0 and 0 < v_lo <= v_hi, got {t_s}, {v_lo_mps}, {v_hi_mps}"
+        )
+    if not _windy(r, wind_enu_mps):
+        return min(max(r.length_m / t_s, v_lo_mps), v_hi_mps)
+    assert wind_enu_mps is not None
+    if travel_time_s(r, v_hi_mps, wind_enu_mps) >= t_s:
+        return v_hi_mps
+    if travel_time_s(r, v_lo_mps, wind_enu_mps) <= t_s:
+        return v_lo_mps
+    lo, hi = v_lo_mps, v_hi_mps
+    for _ in range(_HOLD_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        if travel_time_s(r, mid, wind_enu_mps) > t_s:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+#: Bisections of :func:`airspeed_for_time`: a 20 m/s band to 1e-6 m/s (it runs every
+#: guidance step of every striker in wind).
+_HOLD_BISECTIONS = 25
 
 
 def arrival_set(

@@ -43,13 +43,16 @@ class RoutePlanner(Protocol):
         """Re-plans made so far."""
         ...
 
-    def limits(self, m: Member) -> PlatformLimits:
+    def limits(self, m: Member, course_rad: float | None = None) -> PlatformLimits:
         """Platform limits of one UAV.
 
         Parameters
         ----------
         m : Member
             The UAV (its fuel sets the range limit).
+        course_rad : float, optional
+            Course of the route to be planned [rad, ENU from east, CCW] for the range in
+            the forecast wind; None = any course.
 
         Returns
         -------
@@ -58,13 +61,15 @@ class RoutePlanner(Protocol):
         """
         ...
 
-    def range_m(self, m: Member) -> float:
-        """Still-air range on the fuel left, keeping the reserve.
+    def range_m(self, m: Member, course_rad: float | None = None) -> float:
+        """Ground range on the fuel left, keeping the reserve (still-air range in still air).
 
         Parameters
         ----------
         m : Member
             The UAV.
+        course_rad : float, optional
+            Course flown [rad, ENU from east, CCW] in the forecast wind; None = any course.
 
         Returns
         -------

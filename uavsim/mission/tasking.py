@@ -19,6 +19,7 @@ from uavsim.core.state import UAVState
 from uavsim.mission.engagement import EngagementEvent
 from uavsim.mission.flying import TaskFlight
 from uavsim.mission.interfaces import Allocator, ArrivalCoordinator, Candidate
+from uavsim.mission.planner import flight_time_s
 from uavsim.mission.state import GroupState, MissionContext
 
 
@@ -236,7 +237,8 @@ class Tasking:
             if st.t_s < 60.0 or used <= 0.0:
                 continue
             rate = used / st.t_s  # kg/s, averaged over the flight so far
-            need = float(np.hypot(*(st.pos_enu_m[:2] - task.base[:2]))) / ctx.spec.transit_speed_mps * rate
+            # time home at the ground speed along the way home in the forecast wind
+            need = flight_time_s(ctx, u, [st.pos_enu_m, task.base], ctx.spec.transit_speed_mps) * rate
             if st.fuel_kg < ctx.spec.fuel_reserve_factor * need:
                 ctx.log("low_fuel", f"UAV {u}: {st.fuel_kg:.2f} kg left, {need:.2f} kg needed to get home", u)
                 self.abort(u, "low fuel")
