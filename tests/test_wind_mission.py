@@ -163,6 +163,82 @@ def test_low_fuel_check_times_the_way_home_at_the_ground_speed():
     assert not run(_wind(-W, 0.0))
 
 
+# ----------------------------------------------------------------------------- arrival hold in wind
+
+
+def test_airspeed_for_time_inverts_the_leg_times():
+    one = eta.RouteOption(6000.0, 0.0, (6000.0,), leg_course_rad=(0.0,))
+    # headwind W on a straight leg: T(v) = L / (v - W)  ->  v = L / t + W
+    assert eta.airspeed_for_time(one, 150.0, 30.0, 50.0, (-W, 0.0)) == pytest.approx(
+        6000.0 / 150.0 + W, abs=1e-5
+    )
+    assert eta.airspeed_for_time(one, 100.0, 30.0, 50.0, (-W, 0.0)) == 50.0  # would need 70: the top
+    assert eta.airspeed_for_time(one, 900.0, 30.0, 50.0, (-W, 0.0)) == 30.0
+    two = eta.RouteOption(9000.0, 0.0, (6000.0, 3000.0), leg_course_rad=(0.0, math.pi))
+    v = eta.airspeed_for_time(two, 200.0, 30.0, 50.0, (-W, 0.0))
+    assert 6000.0 / (v - W) + 3000.0 / (v + W) == pytest.approx(200.0, rel=1e-6)
+    assert eta.airspeed_for_time(two, 200.0, 30.0, 50.0) == 9000.0 / 200.0  # still air: L / t
+
+
+def _striker_ctx(wind):
+    from mission_fakes import FakeMember as FM
+
+    from uavsim.flight.guidance import RouteTracker
+    from uavsim.mission.arrival import EtaArrivalCoordinator
+
+    spec = mini_spec(threats=ThreatField())
+    m = FM(1, [0.0, 0.0, 2000.0])
+    ctx, _, _ = make_ctx([m], {1: "B"}, spec)
+    ctx.fleet.wind = wind
+    task = ctx.tasks[1]
+    task.role, task.target, task.phase = "striker", "T1", "ingress"
+    # 6 km east, then 4 km back west to a point 250 m (the release range) short of the target
+    wps = np.array([[0.0, 0.0, 2000.0], [6000.0, 0.0, 2000.0], [1750.0, 0.0, 2000.0]])
+    task.tracker = RouteTracker(m.autopilot, wps, 38.0)
+    return ctx, task, EtaArrivalCoordinator(ctx, lambda u, why: None)
+
+
+def test_hold_speed_in_wind_is_one_airspeed_for_the_legs_left():
+    ctx, task, arr = _striker_ctx(_wind(-W, 0.0))  # headwind out, tailwind back
+    task.t_a = 100.0 + 270.0
+    arr.hold_speed(task, task.tracker, ctx.member(1).state.pos_enu_m, 100.0)
+    v = task.tracker.speed_override_mps
+    # 6000 m into the wind, then 4250 - 250 = 4000 m with it, in 270 s
+    assert 6000.0 / (v - W) + 4000.0 / (v + W) == pytest.approx(270.0, rel=1e-6)
+
+
+def test_a_striker_fallen_behind_slips_the_team_t_a_and_the_other_slows():
+    ctx, task, arr = _striker_ctx(_wind(-W, 0.0))
+    ctx.targets["T1"].assigned[:] = [1]
+    other = SimpleNamespace(t_a=None, wave=0, released=False)
+    ctx.tasks[2] = other  # a second striker on T1 (only its schedule is read)
+    ctx.targets["T1"].assigned.append(2)
+    t_a = 100.0 + 200.0  # 6000 m into the wind + 4000 m with it in 200 s: beyond v_max - reserve
+    for t in (task, other):
+        t.t_a = t_a
+    ctx.targets["T1"].t_a = ctx.targets["T1"].wave_t_a[0] = t_a
+    arr.hold_speed(task, task.tracker, ctx.member(1).state.pos_enu_m, 100.0)
+    v_top = ctx.spec.v_max_mps - (arr.speed_margin_mps() - 2.0)
+    want = 100.0 + 6000.0 / (v_top - W) + 4000.0 / (v_top + W)
+    assert task.t_a == pytest.approx(want, rel=1e-9) and other.t_a == task.t_a
+    assert ctx.targets["T1"].t_a == task.t_a and ctx.targets["T1"].wave_t_a[0] == task.t_a
+    assert task.tracker.speed_override_mps == pytest.approx(v_top, abs=1e-4)
+
+
+def test_eta_margin_grows_with_the_declared_turbulence():
+    from uavsim.mission.arrival import ETA_SPEED_MARGIN_MPS, TURBULENCE_ETA_MARGIN_MPS
+
+    ctx, _, arr = _striker_ctx(None)
+    assert arr.speed_margin_mps() == ETA_SPEED_MARGIN_MPS  # still air: as before
+    for level in ("none", "light", "moderate", "severe"):
+        w = _wind(-W, 0.0)
+        w.spec = SimpleNamespace(turbulence=level)
+        ctx.fleet.wind = w
+        want = min(ETA_SPEED_MARGIN_MPS + TURBULENCE_ETA_MARGIN_MPS[level], 0.5 * (50.0 - 34.0) - 0.5)
+        assert arr.speed_margin_mps() == want
+    assert TURBULENCE_ETA_MARGIN_MPS["light"] > 0.0
+
+
 # ----------------------------------------------------------------------------- batch --vary
 
 

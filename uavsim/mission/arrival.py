@@ -20,11 +20,19 @@ import numpy as np
 from decision import eta as eta_mod
 from decision.errors import DecisionError
 from uavsim.flight.guidance import RouteTracker
-from uavsim.mission.planner import remaining_length_m, remaining_points
+from uavsim.mission.planner import forecast_wind_enu, remaining_length_m, remaining_points
 from uavsim.mission.state import MissionContext, Task
 
 #: The ETA coordinator plans within the speed band shrunk by this on each side [m/s].
 ETA_SPEED_MARGIN_MPS = 2.0
+
+#: Extra ETA margin [m/s] per declared ``environment.turbulence`` level (the forecast the
+#: mission knows, not the flown gusts): turbulence moves the airspeed by a few m/s (light:
+#: SD 2-4 m/s on mini_raid's strikers near v_max, throttle saturated a fifth of the time), so a
+#: striker planned 2 m/s under v_max has too little authority left and falls behind; about one
+#: airspeed SD more keeps the hold off the band's edge. MIL-HDBK-1797's intensities double
+#: from light to moderate and triple to severe.
+TURBULENCE_ETA_MARGIN_MPS = {"none": 0.0, "light": 2.0, "moderate": 4.0, "severe": 6.0}
 
 #: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
 MAX_LOITER_ORBITS = 3
@@ -42,6 +50,8 @@ class EtaArrivalCoordinator:
 
     def __init__(self, ctx: MissionContext, go_home: Callable[[int, str], None]):
         self.ctx, self.go_home = ctx, go_home
+        #: Total in-flight slip of t_a per (target, wave) [s] (wind only, :meth:`slip`).
+        self._slipped: dict[tuple[str, int], float] = {}
 
     def coordinate(self, tid: str) -> None:
         """ETA coordination (eqs. 1-6) among the live strikers of ``tid`` once all have split."""
@@ -52,6 +62,7 @@ class EtaArrivalCoordinator:
             return
         t_now = ctx.t_s
         loop = 2.0 * math.pi * spec.jammer_orbit_radius_m
+        margin = self.speed_margin_mps()
         options = []
         for u in strikers:
             task, m = ctx.tasks[u], ctx.member(u)
@@ -78,8 +89,8 @@ class EtaArrivalCoordinator:
                 eta_mod.EtaUAV(
                     str(u),
                     routes,
-                    spec.v_min_mps + ETA_SPEED_MARGIN_MPS,
-                    spec.v_max_mps - ETA_SPEED_MARGIN_MPS,
+                    spec.v_min_mps + margin,
+                    spec.v_max_mps - margin,
                     spec.c_fuel,
                     spec.c_low,
                     spec.c_high,
@@ -149,6 +160,25 @@ class EtaArrivalCoordinator:
             task.role, task.target = "reserve", None
             self.go_home(u, "ETA dropout")
 
+    def speed_margin_mps(self) -> float:
+        """How far inside ``v_min..v_max`` the ETA plans [m/s]: :data:`ETA_SPEED_MARGIN_MPS`,
+        plus :data:`TURBULENCE_ETA_MARGIN_MPS` for the scenario's declared turbulence, at most
+        what leaves a 1 m/s band.
+
+        Returns
+        -------
+        float
+            Margin on each side of the band [m/s].
+        """
+        wind = self.ctx.fleet.wind
+        if wind is None:
+            return ETA_SPEED_MARGIN_MPS
+        spec = self.ctx.spec
+        level = getattr(getattr(wind, "spec", None), "turbulence", "none")
+        extra = TURBULENCE_ETA_MARGIN_MPS.get(str(level), 0.0)
+        cap = max(0.5 * (spec.v_max_mps - spec.v_min_mps) - 0.5, ETA_SPEED_MARGIN_MPS)
+        return min(ETA_SPEED_MARGIN_MPS + extra, cap)
+
     def hold_speed(self, task: Task, tracker: RouteTracker, pos_enu_m: np.ndarray, t_s: float) -> None:
         """Speed to the release circle at ``t_a``: remaining length / time left, in the band."""
         if task.t_a is None:
@@ -158,15 +188,61 @@ class EtaArrivalCoordinator:
         left = task.t_a - t_s
         v = spec.v_max_mps if left <= 0.5 else rem / left
         wind = self.forecast_wind(task.uid)
-        if wind is not None and left > 0.5:  # rem / left is a ground speed: fly its airspeed
-            pts = remaining_points(tracker, pos_enu_m)
-            course = math.atan2(pts[1, 1] - pts[0, 1], pts[1, 0] - pts[0, 0])
-            v = eta_mod.airspeed_for_ground_speed(v, course, wind)
+        if wind is not None and left > 0.5:
+            # one airspeed for the rest of the run, from the ground speed along each leg left
+            # (as the ETA planned it): holding the time on the current leg's ground speed alone
+            # would fly fast into a headwind leg and slow on the tailwind one after, and run
+            # into the band's limits
+            lengths, courses = remaining_legs(tracker, pos_enu_m, spec.release_range_m)
+            r = eta_mod.RouteOption(float(sum(lengths)), 0.0, tuple(lengths), leg_course_rad=tuple(courses))
+            # a striker that would need more than v_max less the turbulence reserve has fallen
+            # behind (the air is not the forecast): the team's t_a slips so that it needs just
+            # that, and the others, well inside the band, slow to meet it together
+            v_top = spec.v_max_mps - (self.speed_margin_mps() - ETA_SPEED_MARGIN_MPS)
+            late = eta_mod.travel_time_s(r, v_top, wind) - left
+            if late > 0.0 and math.isfinite(late):
+                self.slip(task, late)
+                left += late
+            v = eta_mod.airspeed_for_time(r, left, spec.v_min_mps, spec.v_max_mps, wind)
         tracker.speed_override_mps = min(max(v, spec.v_min_mps), spec.v_max_mps)
+
+    def slip(self, task: Task, late_s: float) -> None:
+        """Move the coordinated ``t_a`` of ``task``'s target (its current wave) ``late_s`` later
+        for every striker still running in on it; logged when the slip first passes each second.
+
+        Parameters
+        ----------
+        task : Task
+            The striker that has fallen behind.
+        late_s : float
+            By how much [s] (> 0).
+        """
+        ctx = self.ctx
+        assert task.target is not None and task.t_a is not None
+        tgt = ctx.targets[task.target]
+        new = task.t_a + late_s
+        for u in tgt.assigned:
+            other = ctx.tasks[u]
+            if other.t_a is not None and other.wave == task.wave and not other.released:
+                other.t_a = max(other.t_a, new)
+        if tgt.wave == task.wave:
+            tgt.t_a = max(tgt.t_a or new, new)
+        first = tgt.wave_t_a.get(task.wave, new)
+        tgt.wave_t_a[task.wave] = max(first, new)
+        before = self._slipped.get((task.target, task.wave), 0.0)
+        total = before + late_s
+        self._slipped[(task.target, task.wave)] = total
+        if math.floor(total) > math.floor(before):
+            ctx.log(
+                "eta_slip",
+                f"{task.target}: t_a slips to {new:.1f} s (UAV {task.uid} behind in the air; {total:.1f} s so far)",
+                task.uid,
+                {"target": task.target, "t_a_s": new, "slip_s": total},
+            )
 
     def forecast_wind(self, uid: int) -> tuple[float, float] | None:
         """The mission's forecast wind at ``uid``'s layer (the scenario's mean wind, not the
-        turbulence truth), ENU [m/s]; None in still air.
+        turbulence truth), ENU [m/s]; None in still air (:func:`~uavsim.mission.planner.forecast_wind_enu`).
 
         Parameters
         ----------
@@ -177,11 +253,7 @@ class EtaArrivalCoordinator:
         -------
         (east, north) [m/s] or None
         """
-        wind = self.ctx.fleet.wind
-        if wind is None:
-            return None
-        e, n, _ = wind.mean_wind_enu(float(self.ctx.layer_alt[uid]))
-        return (e, n)
+        return forecast_wind_enu(self.ctx, uid)
 
 
 def windy_route_options(
@@ -207,6 +279,39 @@ def windy_route_options(
     tuple of RouteOption
         The direct route and the same after 1..MAX_LOITER_ORBITS orbits.
     """
+    lengths, courses = remaining_legs(tracker, pos_enu_m, release_m)
+    rem = float(sum(lengths))
+    high = min(high_m, rem)
+    out = []
+    for k in range(MAX_LOITER_ORBITS + 1):
+        legs = tuple(lengths) + ((k * loop_m,) if k else ())
+        crs = tuple(courses) + ((math.nan,) if k else ())
+        out.append(
+            eta_mod.RouteOption(sum(legs), high, legs, f"loiter {k}" if k else "direct", leg_course_rad=crs)
+        )
+    return tuple(out)
+
+
+def remaining_legs(
+    tracker: RouteTracker, pos_enu_m: np.ndarray, release_m: float
+) -> tuple[list[float], list[float]]:
+    """Lengths [m] and ground courses [rad, ENU from east, CCW] of the legs left to the
+    release circle: the rest of the route from ``pos``, its last legs shortened by the
+    release range (at least 1 m is left).
+
+    Parameters
+    ----------
+    tracker : RouteTracker
+        The striker's route.
+    pos_enu_m : ndarray (3,)
+        Its position, ENU [m].
+    release_m : float
+        Release range [m].
+
+    Returns
+    -------
+    lengths, courses : list of float
+    """
     pts = remaining_points(tracker, pos_enu_m)
     d = np.diff(pts[:, :2], axis=0)
     lengths = [float(x) for x in np.hypot(d[:, 0], d[:, 1])]
@@ -221,13 +326,4 @@ def windy_route_options(
             courses.pop()
         else:
             lengths[-1], cut = 1.0, 0.0
-    rem = float(sum(lengths))
-    high = min(high_m, rem)
-    out = []
-    for k in range(MAX_LOITER_ORBITS + 1):
-        legs = tuple(lengths) + ((k * loop_m,) if k else ())
-        crs = tuple(courses) + ((math.nan,) if k else ())
-        out.append(
-            eta_mod.RouteOption(sum(legs), high, legs, f"loiter {k}" if k else "direct", leg_course_rad=crs)
-        )
-    return tuple(out)
+    return lengths, courses
