@@ -34,6 +34,18 @@ ETA_SPEED_MARGIN_MPS = 2.0
 #: from light to moderate and triple to severe.
 TURBULENCE_ETA_MARGIN_MPS = {"none": 0.0, "light": 2.0, "moderate": 4.0, "severe": 6.0}
 
+#: Time constant [s] of the striker's along-track wind correction (:meth:`EtaArrivalCoordinator.flown_wind`):
+#: several correlation times of the MIL-spec turbulence at the operating altitudes
+#: (scale length 1750 ft = 533 m, about 13 s at 40 m/s), so the gusts average out and the slow
+#: part stays.
+FLOWN_WIND_TAU_S = 30.0
+
+#: Largest along-track correction the speed hold accepts [m/s].
+FLOWN_WIND_MAX_MPS = 5.0
+
+#: A ground-velocity sample counts only within about 25 deg of the leg's course.
+FLOWN_WIND_ON_TRACK_COS = 0.9
+
 #: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
 MAX_LOITER_ORBITS = 3
 
@@ -52,6 +64,8 @@ class EtaArrivalCoordinator:
         self.ctx, self.go_home = ctx, go_home
         #: Total in-flight slip of t_a per (target, wave) [s] (wind only, :meth:`slip`).
         self._slipped: dict[tuple[str, int], float] = {}
+        #: Per striker: along-track ground-speed shortfall estimate [m/s] and its time [s].
+        self._flown: dict[int, tuple[float, float]] = {}
 
     def coordinate(self, tid: str) -> None:
         """ETA coordination (eqs. 1-6) among the live strikers of ``tid`` once all have split."""
@@ -195,6 +209,7 @@ class EtaArrivalCoordinator:
             # into the band's limits
             lengths, courses = remaining_legs(tracker, pos_enu_m, spec.release_range_m)
             r = eta_mod.RouteOption(float(sum(lengths)), 0.0, tuple(lengths), leg_course_rad=tuple(courses))
+            wind = self.flown_wind(task.uid, courses[0], wind, t_s)
             # a striker that would need more than v_max less the turbulence reserve has fallen
             # behind (the air is not the forecast): the team's t_a slips so that it needs just
             # that, and the others, well inside the band, slow to meet it together
@@ -205,6 +220,46 @@ class EtaArrivalCoordinator:
                 left += late
             v = eta_mod.airspeed_for_time(r, left, spec.v_min_mps, spec.v_max_mps, wind)
         tracker.speed_override_mps = min(max(v, spec.v_min_mps), spec.v_max_mps)
+
+    def flown_wind(
+        self, uid: int, course_rad: float, forecast: tuple[float, float], t_s: float
+    ) -> tuple[float, float]:
+        """The forecast corrected by what the striker itself measures along its track.
+
+        The turbulence's slow part is not in the forecast and can cost a striker a couple of
+        m/s of ground speed for minutes; the speed hold needs to know it to keep the team
+        together. The UAV's own ground velocity (GPS) along the track, against the ground
+        speed the forecast gives at its airspeed, is low-passed (:data:`FLOWN_WIND_TAU_S`,
+        clipped to :data:`FLOWN_WIND_MAX_MPS`) into an along-track wind correction; samples
+        off the track (turning onto a leg) are skipped. Plans (eqs. 1-6) keep the forecast.
+
+        Parameters
+        ----------
+        uid : int
+            The striker.
+        course_rad : float
+            Course of its current leg [rad, ENU from east, CCW].
+        forecast : (east, north)
+            The forecast wind [m/s].
+        t_s : float
+            Sim time [s].
+
+        Returns
+        -------
+        (east, north)
+            Wind for the speed hold [m/s].
+        """
+        st = self.ctx.member(uid).state
+        c, s_ = math.cos(course_rad), math.sin(course_rad)
+        ve, vn = float(st.vel_enu_mps[0]), float(st.vel_enu_mps[1])
+        gs = math.hypot(ve, vn)
+        est, t_prev = self._flown.get(uid, (0.0, t_s))
+        if gs > 1.0 and (ve * c + vn * s_) > gs * FLOWN_WIND_ON_TRACK_COS:
+            err = eta_mod.ground_speed_mps(float(st.airspeed_mps), course_rad, forecast) - (ve * c + vn * s_)
+            a = min(max(t_s - t_prev, 0.0) / FLOWN_WIND_TAU_S, 1.0)
+            est = min(max(est + a * (err - est), -FLOWN_WIND_MAX_MPS), FLOWN_WIND_MAX_MPS)
+        self._flown[uid] = (est, t_s)
+        return (forecast[0] - est * c, forecast[1] - est * s_)
 
     def slip(self, task: Task, late_s: float) -> None:
         """Move the coordinated ``t_a`` of ``task``'s target (its current wave) ``late_s`` later
