@@ -225,6 +225,23 @@ def test_a_striker_fallen_behind_slips_the_team_t_a_and_the_other_slows():
     assert task.tracker.speed_override_mps == pytest.approx(v_top, abs=1e-4)
 
 
+def test_flown_wind_learns_the_along_track_shortfall_and_ignores_turns():
+    from uavsim.mission.arrival import FLOWN_WIND_TAU_S
+
+    ctx, task, arr = _striker_ctx(_wind(-W, 0.0))
+    st = ctx.member(1).state
+    st.airspeed_mps = 45.0
+    st.vel_enu_mps = np.array([45.0 - W - 2.0, 0.0, 0.0])  # 2 m/s slower over ground than forecast
+    t = 0.0
+    for _ in range(int(20 * FLOWN_WIND_TAU_S)):  # 20 time constants in 1 s steps
+        w = arr.flown_wind(1, 0.0, (-W, 0.0), t)
+        t += 1.0
+    assert w == pytest.approx((-W - 2.0, 0.0), abs=1e-3)  # the forecast plus a 2 m/s headwind
+    st.vel_enu_mps = np.array([0.0, 30.0, 0.0])  # turning onto the leg: not a sample
+    assert arr.flown_wind(1, 0.0, (-W, 0.0), t + 1.0) == pytest.approx(w)
+    ctx.fleet.wind = None  # still air: the hold never asks
+
+
 def test_eta_margin_grows_with_the_declared_turbulence():
     from uavsim.mission.arrival import ETA_SPEED_MARGIN_MPS, TURBULENCE_ETA_MARGIN_MPS
 
