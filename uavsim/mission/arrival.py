@@ -194,7 +194,24 @@ class EtaArrivalCoordinator:
         return min(ETA_SPEED_MARGIN_MPS + extra, cap)
 
     def hold_speed(self, task: Task, tracker: RouteTracker, pos_enu_m: np.ndarray, t_s: float) -> None:
-        """Speed to the release circle at ``t_a``: remaining length / time left, in the band."""
+        """Speed to the release circle at ``t_a``: remaining length / time left, in the band.
+
+        In wind: the one airspeed that flies the legs left in the time left at the ground
+        speed along each (:func:`decision.eta.airspeed_for_time`, the forecast corrected by
+        :meth:`flown_wind`); a striker that would need more than ``v_max`` less the turbulence
+        reserve slips its team's ``t_a`` (:meth:`slip`).
+
+        Parameters
+        ----------
+        task : Task
+            The striker's task (``t_a`` [s]).
+        tracker : RouteTracker
+            Its route; ``speed_override_mps`` is set [m/s].
+        pos_enu_m : ndarray (3,)
+            Its position, ENU [m].
+        t_s : float
+            Sim time [s].
+        """
         if task.t_a is None:
             return
         spec = self.ctx.spec
