@@ -5,12 +5,13 @@ Kept apart from the tests so a batch's per-case logs can be scored with the same
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from uavsim.io.mcap_read import read_states
+from uavsim.io.mcap_read import read_events, read_states
 
 
 def _crossing_s(t: np.ndarray, d: np.ndarray, r: float) -> float | None:
@@ -37,6 +38,11 @@ def flown_arrivals(
     circle over its ground speed then (both from the track). A striker that was not on its
     way to the target at all at that moment is left out.
 
+    The strikers of a target are the participants of its last coordination (``eta`` event,
+    less later ``dropout`` s) before it fell, or its ``assigned_uavs`` without events; only
+    crossings from that coordination until 1 s after the target fell count (a striker passing
+    a destroyed target on its way elsewhere is not an arrival).
+
     Parameters
     ----------
     run_dir : Path
@@ -52,15 +58,23 @@ def flown_arrivals(
         Target id -> {uav id: arrival time [s]}.
     """
     states = read_states(run_dir / "run.mcap")
+    events = read_events(run_dir / "run.mcap")
     release = float(raw["mission"]["release_range_m"])
     pos = {t["id"]: np.array(t["position_enu_m"][:2], float) for t in raw["targets"]}
     out: dict[str, dict[int, float]] = {}
     for tgt in summary["targets"]:
+        fell = tgt.get("time_destroyed_s")
+        end = math.inf if fell is None else float(fell) + 1.0
+        start, who = _participants(events, tgt["id"], end)
+        if not who:
+            start, who = -math.inf, [int(u) for u in tgt["assigned_uavs"]]
         tracks = {}
-        for uid in tgt["assigned_uavs"]:
-            s = states[int(uid)]
-            tracks[int(uid)] = (s["t_s"], np.hypot(*(s["pos_enu_m"][:, :2] - pos[tgt["id"]]).T), s)
-        times = {u: _crossing_s(t, d, release) for u, (t, d, _) in tracks.items()}
+        for uid in who:
+            s = states[uid]
+            keep = (s["t_s"] >= start) & (s["t_s"] <= end)
+            sub = {k: v[keep] for k, v in s.items()}
+            tracks[uid] = (sub["t_s"], np.hypot(*(sub["pos_enu_m"][:, :2] - pos[tgt["id"]]).T), sub)
+        times = {u: _crossing_s(t, d, release) if t.size else None for u, (t, d, _) in tracks.items()}
         got = {u: x for u, x in times.items() if x is not None}
         if not got:
             continue
@@ -69,6 +83,8 @@ def flown_arrivals(
             if x is not None:
                 continue
             t, d, s = tracks[u]
+            if not t.size:
+                continue
             k = min(int(np.searchsorted(t, first)), len(t) - 1)
             v = s["vel_enu_mps"][k, :2]
             to_tgt = pos[tgt["id"]] - s["pos_enu_m"][k, :2]
@@ -77,6 +93,20 @@ def flown_arrivals(
                 got[u] = first + (d[k] - release) / closing
         out[tgt["id"]] = got
     return out
+
+
+def _participants(events: list[dict[str, Any]], tid: str, before_s: float) -> tuple[float, list[int]]:
+    """Time and participants of the last ``eta`` coordination of ``tid`` before ``before_s``."""
+    t0, who = -math.inf, []
+    for e in events:
+        if e["t_s"] > before_s:
+            break
+        data = e.get("data") or {}
+        if e["kind"] == "eta" and data.get("target") == tid:
+            t0, who = float(e["t_s"]), [int(u) for u in data.get("t_amin_s", {})]
+        elif e["kind"] == "dropout" and e.get("uav_id") in who and tid in e.get("text", ""):
+            who.remove(e["uav_id"])
+    return t0, who
 
 
 def flown_spreads(run_dir: Path, raw: dict[str, Any], summary: dict[str, Any]) -> dict[str, float]:
