@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -299,8 +300,15 @@ class CostGrid:
         ndarray, shape (nx, ny)
             Cost-to-go at every node [1]; ``inf`` where no grid path exists.
         """
-        from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
+
+        graph, n = self._goal_graph(goals, mode)
+        return dijkstra(graph, indices=n)[:n].reshape(self.nx, self.ny)
+
+    def _goal_graph(self, goals: Sequence[tuple[Point, float]], mode: str) -> tuple[Any, int]:
+        """The grid's edges both ways plus a virtual source (node ``n``) joined to every goal
+        node with its terminal cost: one Dijkstra from it is the cost-to-go to the cheapest goal."""
+        from scipy.sparse import coo_matrix
 
         a, b, c = self._edges(mode)
         n = self.nx * self.ny
@@ -309,7 +317,7 @@ class CostGrid:
         rows = np.concatenate([a, b, np.full(gi.size, n)])
         cols = np.concatenate([b, a, gi])
         graph = coo_matrix((np.concatenate([c, c, gc]), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
-        return dijkstra(graph, indices=n)[:n].reshape(self.nx, self.ny)
+        return graph, n
 
     def cost_to_go_tree(
         self, goals: Sequence[tuple[Point, float]], mode: str = "guide"
@@ -331,16 +339,9 @@ class CostGrid:
             Next node toward the cheapest goal; ``-1`` at a goal node (a root) and where
             no path exists.
         """
-        from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import dijkstra
 
-        a, b, c = self._edges(mode)
-        n = self.nx * self.ny
-        gi = np.array([self.node(p) for p, _ in goals])
-        gc = np.array([float(v) for _, v in goals]) + 1e-9
-        rows = np.concatenate([a, b, np.full(gi.size, n)])
-        cols = np.concatenate([b, a, gi])
-        graph = coo_matrix((np.concatenate([c, c, gc]), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+        graph, n = self._goal_graph(goals, mode)
         dist, pred = dijkstra(graph, indices=n, return_predecessors=True)
         succ = pred[:n].astype(np.int64)
         succ[(succ < 0) | (succ >= n)] = -1
