@@ -191,7 +191,9 @@ class FormationController:
         self._own_monitor = monitor is None
         avoid_m = group.avoid_m if group.avoid_m is not None else 1.6 * thr
         self.guide: WingmanGuide = guide or InducedRoutes(group.params, group.members, autopilots, link)
-        self.joiner: Joiner = joiner or LayeredJoin(thr, group.layered_join and avoid_m > 0.0)
+        self.joiner: Joiner = joiner or LayeredJoin(
+            thr, group.layered_join and avoid_m > 0.0, group.params.decision_filter_s
+        )
         self.deconflictor: Deconflictor = deconflictor or RightOfWay(group.params, avoid_m, thr)
         rs = Reslotting(self.guide, self.joiner, list(group.changes))
         self.reslot: Reconfigurer = reslot or rs
@@ -206,6 +208,9 @@ class FormationController:
         )
         self.assembly: AssemblyPhase = assembly or OrbitAssembly(autopilots, hand_over, next_waypoint)
         self._last_turn_t = -math.inf
+        # Per wingman: low-passed airspeed minus ground speed [m/s] (ground_speed_tau_s).
+        self._air_minus_ground: dict[int, float] = {}
+        self._err_f: dict[int, float] = {}  # decision_filter_s
         self.last_routes: dict[int, GuidanceRoute] = {}
         self._apply_gains()
         note = OrbitAssembly.orbit_note(self.fs)
@@ -366,7 +371,10 @@ class FormationController:
             self.joiner.end()
         errs_by_id = dict(zip(wing, errs))
         if layering:
-            self.joiner.apply(fs, wing, states, routes, _slot_world)
+            if fs.params.decision_filter_s > 0.0:
+                self.joiner.apply(fs, wing, states, routes, _slot_world, dt_s=dt_s)
+            else:
+                self.joiner.apply(fs, wing, states, routes, _slot_world)
             # Backstop while a layer gap is still opening: the horizontal part of the
             # look-ahead deconfliction (no height changes, the layers own the heights).
             self.deconflictor.apply(
@@ -374,21 +382,55 @@ class FormationController:
             )
         else:
             self.deconflictor.apply(fs, self.guide, ids, pos, states, routes, errs_by_id, lead.course_rad)
+        tau = fs.params.ground_speed_tau_s
         for m in wing:
             r = routes[m]
             self.last_routes[m] = r
-            out[m] = self.autopilots[m].track_line(
-                states[m], r.a_enu_m, r.b_enu_m, r.h_cmd_m, r.v_cmd_mps, dt_s
+            v_cmd = (
+                r.v_cmd_mps if tau <= 0.0 else self._airspeed_command(m, states[m], r.v_cmd_mps, tau, dt_s)
             )
-        self._record(t_s, lead, np.array(errs))
+            out[m] = self.autopilots[m].track_line(states[m], r.a_enu_m, r.b_enu_m, r.h_cmd_m, v_cmd, dt_s)
+        self._record(t_s, lead, np.array(errs), self._decision_errors(wing, errs, dt_s))
         if self._own_monitor:
             self.monitor.update(t_s, ids, pos)
         return out
 
-    def _record(self, t_s: float, lead: UAVState, errs: np.ndarray) -> None:
+    def _airspeed_command(self, m: int, st: UAVState, v_gnd_mps: float, tau_s: float, dt_s: float) -> float:
+        """Airspeed command [m/s] that flies wingman ``m`` at the ground speed ``v_gnd_mps``
+        of its route (eq. 10): plus its airspeed minus ground speed, low-passed over ``tau_s``
+        (the wind along its track and the slow gusts), within the speed envelope.
+
+        An airspeed hold in moving air lets the ground speed follow the gusts; eq. 10's
+        ``k_1 d_L1`` alone then settles a gust of u m/s at u / k_1 of along-track error.
+        """
+        d = st.airspeed_mps - st.groundspeed_mps
+        prev = self._air_minus_ground.get(m)
+        if prev is not None:
+            d = prev + dt_s / (tau_s + dt_s) * (d - prev)
+        self._air_minus_ground[m] = d
+        p = self.fs.params
+        return min(p.v_max_mps, max(p.v_min_mps, v_gnd_mps + d))
+
+    def _decision_errors(self, wing: list[int], errs: list[float], dt_s: float) -> np.ndarray | None:
+        """Slot errors low-passed over ``decision_filter_s`` [m] for "assembled" and "re-formed"
+        (None without the filter: those read the raw errors). The summary's figures stay raw."""
+        tau = self.fs.params.decision_filter_s
+        if tau <= 0.0:
+            return None
+        a = dt_s / (tau + dt_s)
+        out = []
+        for m, e in zip(wing, errs):
+            prev = self._err_f.get(m)
+            f = e if prev is None else prev + a * (e - prev)
+            self._err_f[m] = f
+            out.append(f)
+        return np.array(out)
+
+    def _record(self, t_s: float, lead: UAVState, errs: np.ndarray, decide: np.ndarray | None = None) -> None:
         fs = self.fs
         log = fs.log
-        worst = float(errs.max()) if errs.size else 0.0
+        d = errs if decide is None else decide
+        worst = float(d.max()) if d.size else 0.0
         self.assembly.record(fs, t_s, worst)
         settled = self.reslot.check_done(fs, t_s, worst)
         if abs(lead.roll_rad) > TURN_BANK_RAD:

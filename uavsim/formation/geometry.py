@@ -226,6 +226,18 @@ class FormationParams:
         On the far (oriented) route each wingman flies at its slot height plus a distinct
         offset (multiples of this step, alternating above and below) so that converging
         routes cross at different heights [m]; 0 flies at the slot height (the paper).
+    ground_speed_tau_s : float
+        0 (the paper, still air): the speed of eq. 10 is commanded as the airspeed. > 0: it is
+        a ground speed (what keeps a wingman on a slot moving with the leader's ground
+        track) and the airspeed command adds the wingman's own airspeed minus ground
+        speed, low-passed with this time constant [s]. In moving air an airspeed hold lets
+        the ground speed follow every gust and the wind: eq. 10's k_1 d_L1 then settles a
+        gust of u m/s at u / k_1 of along-track error (12 m per m/s at k_1 = 0.08).
+    decision_filter_s : float
+        The slot errors that decide (the layered join's capture, "assembled", a
+        reconfiguration's end) are low-passed over this time [s]; 0 reads the raw errors
+        (still air). Gusts swing wingmen about their slots for seconds: a raw worst-of-N
+        error seldom stays under a tolerance of metres for the hold time.
     """
 
     near_enter_m: float = 60.0
@@ -242,6 +254,8 @@ class FormationParams:
     lateral_preview_s: float = 0.5
     transit_height_step_m: float = 40.0
     far_lead_s: float = 8.0
+    ground_speed_tau_s: float = 0.0
+    decision_filter_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("near_enter_m", "far_enter_m", "delta_l_m", "dk_rate_per_s", "v_min_mps", "v_max_mps"):
@@ -256,6 +270,8 @@ class FormationParams:
             "speed_preview_s",
             "lateral_preview_s",
             "far_lead_s",
+            "ground_speed_tau_s",
+            "decision_filter_s",
         ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):

@@ -34,9 +34,12 @@ class LayeredJoin:
         Separation-monitor threshold [m]: layers are twice it apart.
     enabled : bool
         ``GroupSpec.layered_join`` and a non-zero avoidance radius.
+    filter_s : float
+        ``FormationParams.decision_filter_s``: the capture test reads the horizontal slot
+        error low-passed over this time [s] (0: the raw error).
     """
 
-    def __init__(self, separation_m: float, enabled: bool):
+    def __init__(self, separation_m: float, enabled: bool, filter_s: float = 0.0):
         # Layers twice the threshold apart leave each aircraft half the threshold of
         # height error; a slot is "captured" within half of what the slot spacing leaves
         # over the threshold, so two captured aircraft are always at least the threshold
@@ -46,6 +49,8 @@ class LayeredJoin:
         self.enabled = enabled
         self.side: dict[int, float] = {}
         self._captured: dict[int, bool] = {}
+        self.filter_s = filter_s
+        self._err_f: dict[int, float] = {}
         self.capture_m = 0.0
         self._route_gains: dict[int, Any] = {}
         self._autopilots: Mapping[int, Any] = {}
@@ -113,6 +118,7 @@ class LayeredJoin:
         states: Mapping[int, UAVState],
         routes: dict[int, GuidanceRoute],
         slot_world: np.ndarray,
+        dt_s: float | None = None,
     ) -> None:
         """Height commands of the first join: every aircraft not yet on its slot in its own layer.
 
@@ -143,6 +149,11 @@ class LayeredJoin:
         """
         cap_out = self.capture_m
         cap_in = 0.8 * cap_out
+        # In moving air (filter_s > 0) a captured aircraft is released only well off its
+        # slot: each release lifts every captured aircraft near it on its side a layer over
+        # it, and the climbs and descents of that cascade throw more of them off their
+        # slots. Captured aircraft fly as in formation; the deconfliction backs them up.
+        cap_rel = cap_out if self.filter_s <= 0.0 else 2.0 * cap_out
         lead_h = float(states[fs.leader].pos_enu_m[2])
         layer = self.layer_m
         y = {m: float(states[m].pos_enu_m[2]) for m in wing}
@@ -152,8 +163,16 @@ class LayeredJoin:
                 float(states[m].pos_enu_m[0] - slot_world[i][0]),
                 float(states[m].pos_enu_m[1] - slot_world[i][1]),
             )
+            if self.filter_s > 0.0 and dt_s is not None:
+                # Gusts swing a wingman about its slot by more than the capture radius for
+                # seconds; a captured aircraft sent back to its layer for each swing climbs
+                # out of the formation and never lets it assemble.
+                prev = self._err_f.get(m)
+                if prev is not None:
+                    e = prev + dt_s / (self.filter_s + dt_s) * (e - prev)
+                self._err_f[m] = e
             c = self._captured.get(m, False)
-            self._captured[m] = (e < cap_in) if not c else (e <= cap_out)
+            self._captured[m] = (e < cap_in) if not c else (e <= cap_rel)
         dh = [s.d_h_m for s in fs.slots.values()]
         for side in (1.0, -1.0):
             mem = sorted((m for m in wing if self.side.get(m, 1.0) == side), key=lambda m: (side * y[m], m))

@@ -314,6 +314,7 @@ class Joiner(Protocol):
         states: Mapping[int, UAVState],
         routes: dict[int, GuidanceRoute],
         slot_world: np.ndarray,
+        dt_s: float | None = None,
     ) -> None:
         """Set the layered heights on the routes (in place).
 
@@ -329,6 +330,9 @@ class Joiner(Protocol):
             This tick's routes, modified in place.
         slot_world : ndarray (len(wing), 3)
             Slot positions, ENU [m].
+        dt_s : float, optional
+            Guidance period [s]; passed only with ``decision_filter_s`` > 0 (the capture test
+            low-passes the slot errors).
         """
         ...
 

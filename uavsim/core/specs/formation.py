@@ -81,6 +81,27 @@ class GuidanceSection:
     far_lead_s: float = field(
         default=8.0, metadata={"unit": "s", "min": 0.0, "max": 600.0, "doc": "Lead of the far route's end."}
     )
+    ground_speed_tau_s: float | None = field(
+        default=None,
+        metadata={
+            "unit": "s",
+            "min": 0.0,
+            "max": 60.0,
+            "doc": "Eq. 10's speed as a ground speed: low-pass of the wingman's airspeed minus "
+            "ground speed added to its airspeed command (0: commanded as airspeed; default 0 in "
+            "still air, 2 s with an [environment] section).",
+        },
+    )
+    decision_filter_s: float | None = field(
+        default=None,
+        metadata={
+            "unit": "s",
+            "min": 0.0,
+            "max": 120.0,
+            "doc": "Low-pass of the slot errors that decide capture, assembled and re-formed "
+            "(0: raw; default 0 in still air, 8 s with an [environment] section).",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.far_enter_m <= self.near_enter_m:
