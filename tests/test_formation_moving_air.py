@@ -25,11 +25,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("env", [False, True])
-def test_moving_air_defaults_only_with_an_environment(env):
+def test_moving_air_filters_are_opt_in(env):
+    # Off by default, also with an [environment]: in light turbulence with 10 m/s wind they do
+    # not yet give an assembled formation, and they cost separation (README).
     ov = {"environment.turbulence": "light"} if env else {}
     (g,) = parse_formations(load_scenario(ROOT / "scenarios" / "formation_demo.toml", overrides=ov))
-    assert g.params.ground_speed_tau_s == (MOVING_AIR_GROUND_SPEED_TAU_S if env else 0.0)
-    assert g.params.decision_filter_s == (MOVING_AIR_DECISION_FILTER_S if env else 0.0)
+    assert g.params.ground_speed_tau_s == 0.0 and g.params.decision_filter_s == 0.0
+    assert MOVING_AIR_GROUND_SPEED_TAU_S > 0.0 and MOVING_AIR_DECISION_FILTER_S > 0.0
 
 
 def _fs(params: FormationParams) -> FormationState:

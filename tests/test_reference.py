@@ -46,12 +46,7 @@ def test_formation_defaults_match_the_formation_model():
     from uavsim.formation.geometry import FormationParams
     from uavsim.formation.shapes import ShapeSpec
 
-    model, section = dataclasses.asdict(FormationParams()), dataclasses.asdict(GuidanceSection())
-    # Moving-air keys: None in the section means "chosen by the [environment] section"
-    # (uavsim/formation/spec.py); the model's own default is the still-air 0.
-    for k in ("ground_speed_tau_s", "decision_filter_s"):
-        assert section.pop(k) is None and model.pop(k) == 0.0
-    assert model == section
+    assert dataclasses.asdict(FormationParams()) == dataclasses.asdict(GuidanceSection())
     s, t = ShapeSpec(), FormationSection(group="g")
     assert all(getattr(s, f.name) == getattr(t, f.name) for f in dataclasses.fields(ShapeSpec))
     a, b = AssemblySpec(point_enu_m=[0.0, 0.0, 1.0]), AssemblySection(point_enu_m=(0.0, 0.0, 1.0))

@@ -70,10 +70,10 @@ from uavsim.formation.controller import AssemblySpec, GroupSpec, ShapeChange
 from uavsim.formation.geometry import FormationError, FormationParams
 from uavsim.formation.shapes import ShapeSpec
 
-#: ``ground_speed_tau_s`` when a scenario with an ``[environment]`` section leaves it out [s]:
-#: short against the gusts (Dryden L_u / V ~ 10 s at 1 km), long against the 0.1 s noise.
+#: Suggested ``ground_speed_tau_s`` in turbulence [s] (opt-in): short against the gusts
+#: (Dryden L_u / V ~ 10 s at 1 km), long against the 0.1 s noise.
 MOVING_AIR_GROUND_SPEED_TAU_S = 2.0
-#: ``decision_filter_s`` with an ``[environment]`` section [s]: a little longer than a gust.
+#: Suggested ``decision_filter_s`` in turbulence [s] (opt-in): a little longer than a gust.
 MOVING_AIR_DECISION_FILTER_S = 8.0
 
 
@@ -110,12 +110,6 @@ def parse_formations(sc: Scenario) -> list[GroupSpec]:
         try:
             shape = ShapeSpec(**{k: getattr(t, k) for k in SHAPE_KEYS})
             kw = {f.name: getattr(t.guidance, f.name) for f in fields(FormationParams)}
-            if kw["ground_speed_tau_s"] is None:  # moving air: hold ground speed (geometry.py)
-                moving = sc.section("environment") is not None
-                kw["ground_speed_tau_s"] = MOVING_AIR_GROUND_SPEED_TAU_S if moving else 0.0
-            if kw["decision_filter_s"] is None:  # moving air: gust swings decide nothing
-                moving = sc.section("environment") is not None
-                kw["decision_filter_s"] = MOVING_AIR_DECISION_FILTER_S if moving else 0.0
             params = FormationParams(**kw)
         except FormationError as exc:
             raise _fail(file, where, str(exc)) from None

@@ -81,25 +81,26 @@ class GuidanceSection:
     far_lead_s: float = field(
         default=8.0, metadata={"unit": "s", "min": 0.0, "max": 600.0, "doc": "Lead of the far route's end."}
     )
-    ground_speed_tau_s: float | None = field(
-        default=None,
+    ground_speed_tau_s: float = field(
+        default=0.0,
         metadata={
             "unit": "s",
             "min": 0.0,
             "max": 60.0,
             "doc": "Eq. 10's speed as a ground speed: low-pass of the wingman's airspeed minus "
-            "ground speed added to its airspeed command (0: commanded as airspeed; default 0 in "
-            "still air, 2 s with an [environment] section).",
+            "ground speed added to its airspeed command (0: commanded as airspeed). Opt-in for "
+            "turbulence (2 s suggested): light turbulence then assembles, but with separation "
+            "events; see README.",
         },
     )
-    decision_filter_s: float | None = field(
-        default=None,
+    decision_filter_s: float = field(
+        default=0.0,
         metadata={
             "unit": "s",
             "min": 0.0,
             "max": 120.0,
             "doc": "Low-pass of the slot errors that decide capture, assembled and re-formed "
-            "(0: raw; default 0 in still air, 8 s with an [environment] section).",
+            "(0: raw). Opt-in for turbulence (8 s suggested, with ground_speed_tau_s).",
         },
     )
 
