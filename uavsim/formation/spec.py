@@ -70,6 +70,12 @@ from uavsim.formation.controller import AssemblySpec, GroupSpec, ShapeChange
 from uavsim.formation.geometry import FormationError, FormationParams
 from uavsim.formation.shapes import ShapeSpec
 
+#: Suggested ``ground_speed_tau_s`` in turbulence [s] (opt-in): short against the gusts
+#: (Dryden L_u / V ~ 10 s at 1 km), long against the 0.1 s noise.
+MOVING_AIR_GROUND_SPEED_TAU_S = 2.0
+#: Suggested ``decision_filter_s`` in turbulence [s] (opt-in): a little longer than a gust.
+MOVING_AIR_DECISION_FILTER_S = 8.0
+
 
 def _fail(file: str, key: str, reason: str) -> ScenarioError:
     return ScenarioError(f"{file}: {key}: {reason}")
@@ -103,7 +109,8 @@ def parse_formations(sc: Scenario) -> list[GroupSpec]:
             leader = ew[0] if ew else min(kinds)
         try:
             shape = ShapeSpec(**{k: getattr(t, k) for k in SHAPE_KEYS})
-            params = FormationParams(**{f.name: getattr(t.guidance, f.name) for f in fields(FormationParams)})
+            kw = {f.name: getattr(t.guidance, f.name) for f in fields(FormationParams)}
+            params = FormationParams(**kw)
         except FormationError as exc:
             raise _fail(file, where, str(exc)) from None
         assembly = None
