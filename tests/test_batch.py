@@ -155,12 +155,14 @@ def test_a_dying_worker_fails_only_its_case(tmp_path):
 
 
 def test_a_case_over_its_time_limit_is_killed_and_recorded(tmp_path):
+    # 8 s, not less: a good case returns at once, but a worker's start-up on a loaded
+    # machine must not count as hanging
     res = run_batch(
-        SCENARIO, runs=5, seed=3, workers=2, out_dir=tmp_path, case_fn=batch_cases.hanging_case, timeout_s=2.0
+        SCENARIO, runs=5, seed=3, workers=2, out_dir=tmp_path, case_fn=batch_cases.hanging_case, timeout_s=8.0
     )
     bad = {i for i, s in enumerate(case_seeds(3, 5)) if s % 3 == 0}
     assert bad and {r["case"] for r in res.failed} == bad
-    assert all(r["error"] == "timed out after 2 s" for r in res.failed)
+    assert all(r["error"] == "timed out after 8 s" for r in res.failed)
 
 
 def test_resume_runs_only_the_missing_cases(tmp_path):
