@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from test_planning import _check_constraints
 from test_planning_complete import ALT, _reference
 
 from decision.costmap import CostGrid, repair_cost_to_go
@@ -36,26 +37,6 @@ def _field(rng, n_radars=6, size=40e3):
     y = rng.uniform(-14e3, 4e3)
     nfz = (NoFlyZone([(x, y), (x + 2500.0, y), (x + 2500.0, y + 9000.0), (x, y + 9000.0)]),)
     return ThreatField(radars, weapons, nfz)
-
-
-def _constraints_hold(route, field, lim):
-    """Independent restatement of the route constraints (legs, turns, band, no-fly)."""
-    W = route.waypoints
-    d = np.diff(W, axis=0)
-    L = np.linalg.norm(d, axis=1)
-    first = 1 if route.partial_first_leg else 0
-    assert np.all(L[first:] >= lim.min_leg_m - 1e-6)
-    hd = np.arctan2(d[:, 1], d[:, 0])
-    seq = np.r_[route.start_heading_rad, hd]
-    turn = np.abs((np.diff(seq) + math.pi) % (2 * math.pi) - math.pi)
-    assert np.all(turn <= lim.max_turn_rad + 1e-6)
-    gam = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1]))
-    assert np.all(gam <= lim.max_climb_rad + 1e-9) and np.all(gam >= -lim.max_dive_rad - 1e-9)
-    assert np.all((W[:, 2] >= lim.z_min_m - 1e-6) & (W[:, 2] <= lim.z_max_m + 1e-6))
-    # no leg inside a no-fly zone: dense samples along every leg, tested point by point
-    t = np.linspace(0.0, 1.0, 400)[None, :, None]
-    pts = (W[:-1, None, :] + t * d[:, None, :]).reshape(-1, 3)
-    assert not np.any(field.points_in_no_fly(pts))
 
 
 def _state_along(route, frac):
@@ -113,7 +94,7 @@ def test_replan_after_popup_matches_a_fresh_plan_and_the_whole_map_optimum(seed)
     assert r2.reuse in ("repaired", "scratch")
     repaired = r2.reuse == "repaired"
     assert np.allclose(r2.waypoints[0], pos) and np.allclose(r2.waypoints[-1], g)
-    _constraints_hold(r2, f2, LIM)
+    _check_constraints(r2, f2, LIM, allow_partial_first=True)
     fresh = plan_route(f2, pos, hd, g, LIM, CFG)
     ref = _reference(f2, planning_bounds(f2, [pos, g], CFG), 500.0, pos, g)
     assert r2.total_cost <= 1.03 * fresh.total_cost, (r2.total_cost, fresh.total_cost)
@@ -139,7 +120,7 @@ def test_successive_popups_repair_the_repaired_field():
         route = replan(route, f, pos, hd, LIM, CFG, flown_m=flown + d)
         flown += d
         assert route.reuse == "repaired" and route.expansions == 0  # no search was needed
-        _constraints_hold(route, f, LIM)
+        _check_constraints(route, f, LIM, allow_partial_first=True)
         fresh = plan_route(f, pos, hd, g, LIM, CFG)
         assert route.total_cost <= 1.03 * fresh.total_cost
     # the second re-plan found the first one's repaired field in its cache and repaired it
