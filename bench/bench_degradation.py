@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -38,6 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import numpy as np  # noqa: E402
 from bench_flight import scenario_raw  # noqa: E402
+from bench_sensors import alternate  # noqa: E402
 
 from uavsim.core.scenario import parse_scenario  # noqa: E402
 from uavsim.flight.datalink import scenario_datalink  # noqa: E402
@@ -127,16 +127,7 @@ def throughput(sim_s: float) -> None:
     raw_b = {**raw_a, "sensors": {"profile": "tactical"}, "datalink": {"loss_rate": 0.1, "latency_s": 0.2}}
     a = _side(raw_a, "bench32.toml")
     b = _side(raw_b, "bench32_links.toml")
-    dt = a[0].guidance_dt_s
-    n_ticks = int(round(sim_s / dt))
-    wall = [0.0, 0.0]
-    for k in range(n_ticks):
-        t = k * dt
-        for i, side in enumerate((a, b) if k % 2 == 0 else (b, a)):
-            t0 = time.perf_counter()
-            _tick(*side, t, dt)
-            wall[i if k % 2 == 0 else 1 - i] += time.perf_counter() - t0
-    steps = len(a[0].members) * n_ticks * a[0].n_block
+    wall, steps = alternate(a, b, _tick, sim_s)
     link = b[3]
     print(
         f"32 aircraft, {sim_s:.0f} s sim, ticks alternated; link: {link.summary()['messages_sent']} messages"

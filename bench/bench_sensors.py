@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -41,6 +42,24 @@ def _tick(fleet: Fleet, ctl: RouteController, navigated: bool, t: float, dt: flo
     fleet.step(ctl.commands(t, states, dt))
 
 
+def alternate(a: tuple, b: tuple, tick: Callable[..., None], sim_s: float) -> tuple[list[float], int]:
+    """Fly sides ``a`` and ``b`` (``(fleet, ...)`` as ``tick`` takes them) tick by tick, swapping
+    their order every tick so neither always runs on a warm cache.
+
+    Returns the wall time [s] spent in each side and the aircraft-steps each side flew.
+    """
+    dt = a[0].guidance_dt_s
+    n_ticks = int(round(sim_s / dt))
+    wall = [0.0, 0.0]
+    for k in range(n_ticks):
+        t = k * dt
+        for i, side in enumerate((a, b) if k % 2 == 0 else (b, a)):
+            t0 = time.perf_counter()
+            tick(*side, t, dt)
+            wall[i if k % 2 == 0 else 1 - i] += time.perf_counter() - t0
+    return wall, len(a[0].members) * n_ticks * a[0].n_block
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-s", type=float, default=60.0, help="sim seconds")
@@ -49,16 +68,7 @@ def main() -> None:
     raw_b = {**raw_a, "sensors": {"profile": "tactical"}}
     a = _side(raw_a, "bench32.toml")
     b = _side(raw_b, "bench32_sensors.toml")
-    dt = a[0].guidance_dt_s
-    n_ticks = int(round(args.sim_s / dt))
-    wall = [0.0, 0.0]
-    for k in range(n_ticks):
-        t = k * dt
-        for i, side in enumerate((a, b) if k % 2 == 0 else (b, a)):
-            t0 = time.perf_counter()
-            _tick(*side, t, dt)
-            wall[i if k % 2 == 0 else 1 - i] += time.perf_counter() - t0
-    steps = len(a[0].members) * n_ticks * a[0].n_block
+    wall, steps = alternate(a, b, _tick, args.sim_s)
     nav = b[0].navigation
     worst = max(r["position_rms_m"] for r in nav.error_rms().values()) if nav is not None else 0.0
     crashed = [u for f in (a[0], b[0]) for u, m in f.members.items() if not m.alive]
