@@ -245,3 +245,107 @@ def test_mission_formation_flies_over_the_datalink(tmp_path):
     n, k = dl["messages_sent"], dl["lost_random"]
     assert abs(k / n - 0.3) < 4 * (0.3 * 0.7 / n) ** 0.5
     assert all(u["status"] != "crashed" for u in s["uavs"])
+
+
+class _PairLink:
+    """Scalar reference of the radio rules, one (sender, receiver) pair at a time: the
+    per-pair code the array-held :class:`Datalink` replaced (issue 17), kept here as its check.
+
+    Same stream discipline as the documented rule: each sender whose radio is up draws one
+    uniform per live UAV of the transmission, in id order, before range and outages apply.
+    """
+
+    def __init__(self, spec: DatalinkSpec, ids, rng, outages):
+        self.spec, self.ids, self.rng, self.outages = spec, sorted(ids), rng, outages
+        self.last: dict[tuple[int, int], tuple[float, float, object]] = {}
+        self.queue: list[tuple[float, float, list[tuple[int, object, int]]]] = []
+        self.counts = dict.fromkeys(("sent", "delivered", "lost_random", "lost_range", "lost_outage"), 0)
+        self.n_sent = 0
+
+    def _down(self, t, u, p):
+        for start, end, who, center, radius in self.outages:
+            if start <= t < end and (who is None or u in who):
+                if center is None or float(np.sum((p - center) ** 2)) <= radius**2:
+                    return True
+        return False
+
+    def exchange(self, t, states):
+        if t + 1e-9 >= self.n_sent / self.spec.rate_hz:
+            self.n_sent = math.floor((t + 1e-9) * self.spec.rate_hz) + 1
+            live = [u for u in self.ids if u in states and states[u].status == "ok"]
+            down = {u: self._down(t, u, states[u].pos_enu_m) for u in live}
+            rng_m = self.spec.range_m if self.spec.range_m > 0.0 else math.inf
+            out = []
+            for s in live:
+                self.counts["sent"] += len(live) - 1
+                if down[s]:
+                    self.counts["lost_outage"] += len(live) - 1
+                    continue
+                draws = self.rng.random(len(live)) if self.spec.loss_rate > 0.0 else None
+                for j, r in enumerate(live):
+                    if r == s:
+                        continue
+                    if down[r]:
+                        self.counts["lost_outage"] += 1
+                    elif float(np.sum((states[r].pos_enu_m - states[s].pos_enu_m) ** 2)) > rng_m**2:
+                        self.counts["lost_range"] += 1
+                    elif draws is not None and draws[j] < self.spec.loss_rate:
+                        self.counts["lost_random"] += 1
+                    else:
+                        out.append((s, states[s], r))
+            if out:
+                self.queue.append((t + self.spec.latency_s, t, out))
+        while self.queue and self.queue[0][0] <= t + 1e-9:
+            _, t_sent, out = self.queue.pop(0)
+            for s, payload, r in out:
+                self.last[(r, s)] = (t_sent, t, payload)
+            self.counts["delivered"] += len(out)
+
+
+@pytest.mark.parametrize("range_m", [0.0, 2500.0])
+def test_array_link_equals_the_pair_by_pair_reference(range_m):
+    # 24 UAVs flying apart and together, two of them crashing, a jamming disc and a radio
+    # failure, 10 % loss: every (receiver, sender) record and every count agree.
+    spec = _spec(
+        rate_hz=10.0,
+        latency_s=0.2,
+        loss_rate=0.1,
+        range_m=range_m,
+        outages=[
+            {"start_s": 3.0, "end_s": 6.0, "center_enu_m": [0.0, 0.0, 1000.0], "radius_m": 1500.0},
+            {"start_s": 7.0, "end_s": 9.0, "uavs": [3, 8]},
+        ],
+    )
+    ref_outages = [(3.0, 6.0, None, np.array([0.0, 0.0, 1000.0]), 1500.0), (7.0, 9.0, {3, 8}, None, 0.0)]
+    ids = list(range(1, 25))
+    link = Datalink(spec, ids, link_rng(np.random.default_rng(11)))
+    ref = _PairLink(spec, ids, link_rng(np.random.default_rng(11)), ref_outages)
+    rng = np.random.default_rng(5)
+    p0 = rng.uniform(-3000.0, 3000.0, (len(ids), 3)) * [1.0, 1.0, 0.0] + [0.0, 0.0, 1000.0]
+    v = rng.uniform(-40.0, 40.0, (len(ids), 3)) * [1.0, 1.0, 0.0]
+    for k in range(240):  # 12 s at 20 Hz
+        t = 0.05 * k
+        states = {
+            u: UAVState(
+                t_s=t,
+                pos_enu_m=p0[i] + v[i] * t,
+                vel_enu_mps=v[i],
+                status="crashed" if (u == 5 and t > 4.0) or (u == 17 and t > 8.0) else "ok",
+            )
+            for i, u in enumerate(ids)
+        }
+        link.exchange(t, states)
+        ref.exchange(t, states)
+        if k % 10 == 9:
+            for r in ids:
+                for s in ids:
+                    if r == s:
+                        continue
+                    m, want = link.last(r, s), ref.last.get((r, s))
+                    assert (m is None) == (want is None), (t, r, s)
+                    if m is not None:
+                        assert (m.t_sent_s, m.t_recv_s) == want[:2] and m.payload is want[2]
+                        assert link.fresh(r, s, t) == (t - want[0] <= spec.stale_after_s)
+    assert link.counts == ref.counts
+    assert ref.counts["lost_random"] > 0 and ref.counts["lost_outage"] > 0
+    assert (ref.counts["lost_range"] > 0) == (range_m > 0.0)

@@ -72,6 +72,22 @@ class Received:
 
 
 @dataclasses.dataclass(frozen=True)
+class _Batch:
+    """The messages of one transmission, in flight until ``t_deliver_s``.
+
+    ``heard[k, j]``: receiver ``receivers[j]`` gets the message of ``senders[k]``.
+    """
+
+    t_deliver_s: float
+    t_sent_s: float
+    topic: str
+    senders: list[int]
+    payloads: list[Any]
+    receivers: list[int]
+    heard: np.ndarray  # bool, (len(senders), len(receivers))
+
+
+@dataclasses.dataclass(frozen=True)
 class _Outage:
     start_s: float
     end_s: float
@@ -118,8 +134,17 @@ class Datalink:
         self._n_sent = 0  # broadcasts so far; the next one is due at _n_sent / rate_hz
         self._range = spec.range_or_inf_m
         self._stale = spec.stale_after_s
-        self._queue: deque[tuple[float, float, str, list[tuple[int, Any, list[int]]]]] = deque()
+        self._queue: deque[_Batch] = deque()
+        # Coordination topics: receiver -> sender -> last message (dict order = arrival order,
+        # which inbox() ties depend on).
         self._last: dict[str, dict[int, dict[int, Received]]] = {}
+        # The state topic, every sender to every receiver at the broadcast rate: held as
+        # [receiver, sender] arrays so a delivery is a few array writes, not n^2 dict writes.
+        self._col = {u: k for k, u in enumerate(self.ids)}
+        n = len(self.ids)
+        self._st_sent = np.full((n, n), np.nan)  # NaN: nothing received yet
+        self._st_recv = np.full((n, n), np.nan)
+        self._st_payload = np.empty((n, n), dtype=object)
         self._outages = [self._outage(o, radars or {}) for o in spec.outages]
         self.counts = {"sent": 0, "delivered": 0, "lost_random": 0, "lost_range": 0, "lost_outage": 0}
         #: The same counts for the coordination messages (every topic but ``"state"``).
@@ -180,49 +205,74 @@ class Datalink:
         col = {u: k for k, u in enumerate(ids)}
         pos = np.array([states[u].pos_enu_m for u in ids], dtype=float)
         down = self._down(t_s, ids, pos)
-        out: list[tuple[int, Any, list[int]]] = []  # (sender, payload, receivers)
         n = len(ids)
-        all_in_range = math.isinf(self._range)
-        for s, payload in zip(senders, payloads):
-            i = col.get(s)
-            if i is None:
-                continue
-            n_rx = n - 1
-            counts["sent"] += n_rx
-            if down[i]:
-                counts["lost_outage"] += n_rx
-                continue
-            # One draw per (sender, receiver) pair, in id order, whatever else happens.
-            lost = self._rng.random(n) < self.spec.loss_rate if self.spec.loss_rate > 0.0 else None
-            up = ~down
-            up[i] = False  # not to itself
-            counts["lost_outage"] += int(np.count_nonzero(down))
-            if not all_in_range:
-                d = pos - pos[i]
-                far = up & (np.einsum("ij,ij->i", d, d) > self._range**2)
-                counts["lost_range"] += int(np.count_nonzero(far))
-                up &= ~far
-            if lost is not None:
-                counts["lost_random"] += int(np.count_nonzero(up & lost))
-                up &= ~lost
-            if up.any():
-                out.append((s, payload, [ids[j] for j in np.flatnonzero(up)]))
-        if out:
-            self._queue.append((t_s + self.spec.latency_s, t_s, topic, out))
+        rows = [col.get(s) for s in senders]
+        live = [k for k, i in enumerate(rows) if i is not None]
+        counts["sent"] += (n - 1) * len(live)
+        # Senders whose radio is up; a downed sender draws nothing and loses all it sends.
+        talk = [k for k in live if not down[rows[k]]]
+        counts["lost_outage"] += (n - 1) * (len(live) - len(talk))
+        if not talk:
+            return
+        src = np.array([rows[k] for k in talk])
+        up = np.broadcast_to(~down, (len(talk), n)).copy()
+        up[np.arange(len(talk)), src] = False  # not to itself
+        counts["lost_outage"] += int(np.count_nonzero(down)) * len(talk)
+        if not math.isinf(self._range):
+            d = pos[None, :, :] - pos[src][:, None, :]
+            far = up & (np.einsum("kij,kij->ki", d, d) > self._range**2)
+            counts["lost_range"] += int(np.count_nonzero(far))
+            up &= ~far
+        if self.spec.loss_rate > 0.0:
+            # One draw per (sender, receiver) pair, in id order, whatever else happens:
+            # one (senders, n) block is the same stream as a row per sender in turn.
+            lost = self._rng.random((len(talk), n)) < self.spec.loss_rate
+            counts["lost_random"] += int(np.count_nonzero(up & lost))
+            up &= ~lost
+        anyone = up.any(axis=1)
+        if anyone.any():
+            sel = np.flatnonzero(anyone)
+            self._queue.append(
+                _Batch(
+                    t_s + self.spec.latency_s,
+                    t_s,
+                    topic,
+                    [senders[talk[k]] for k in sel],
+                    [payloads[talk[k]] for k in sel],
+                    ids,
+                    up[sel],
+                )
+            )
 
     def _deliver(self, t_s: float) -> None:
         q = self._queue
-        last = self._last
-        while q and q[0][0] <= t_s + 1e-9:
-            _, t_sent, topic, msgs = q.popleft()
-            box = last.setdefault(topic, {})
-            n = 0
-            for s, payload, receivers in msgs:
-                rec = Received(payload, t_sent, t_s)  # one immutable record for every receiver
-                for r in receivers:
-                    box.setdefault(r, {})[s] = rec
-                n += len(receivers)
-            (self.counts if topic == "state" else self.coord_counts)["delivered"] += n
+        while q and q[0].t_deliver_s <= t_s + 1e-9:
+            b = q.popleft()
+            n = int(np.count_nonzero(b.heard))
+            if b.topic == "state":
+                self._store_states(b, t_s)
+            else:
+                box = self._last.setdefault(b.topic, {})
+                for s, payload, row in zip(b.senders, b.payloads, b.heard):
+                    rec = Received(payload, b.t_sent_s, t_s)  # one immutable record for every receiver
+                    for j in np.flatnonzero(row):
+                        box.setdefault(b.receivers[j], {})[s] = rec
+            (self.counts if b.topic == "state" else self.coord_counts)["delivered"] += n
+
+    def _store_states(self, b: _Batch, t_s: float) -> None:
+        """Write a delivered state batch into the [receiver, sender] arrays."""
+        snd = [self._col[s] for s in b.senders]
+        if len(b.receivers) == len(self.ids):  # every UAV alive: all rows, no index list
+            ix: Any = (slice(None), snd)
+        else:
+            ix = np.ix_([self._col[r] for r in b.receivers], snd)
+        heard = b.heard.T
+        self._st_sent[ix] = np.where(heard, b.t_sent_s, self._st_sent[ix])
+        self._st_recv[ix] = np.where(heard, t_s, self._st_recv[ix])
+        pay = np.empty(len(b.senders), dtype=object)
+        for k, payload in enumerate(b.payloads):  # element-wise: a payload may be a sequence
+            pay[k] = payload
+        self._st_payload[ix] = np.where(heard, pay[None, :], self._st_payload[ix])
 
     def exchange(self, t_s: float, states: Mapping[int, UAVState]) -> None:
         """One guidance tick of the radios: broadcasts due at ``t_s`` [s], then deliveries due.
@@ -255,7 +305,12 @@ class Datalink:
         It arrives (or not) like a state message (counted apart, in :attr:`coord_counts`);
         the sender keeps its own copy at once.
         """
-        self._last.setdefault(topic, {}).setdefault(sender, {})[sender] = Received(payload, t_s, t_s)
+        if topic == "state":
+            k = self._col[sender]
+            self._st_sent[k, k] = self._st_recv[k, k] = t_s
+            self._st_payload[k, k] = payload
+        else:
+            self._last.setdefault(topic, {}).setdefault(sender, {})[sender] = Received(payload, t_s, t_s)
         self._transmit(t_s, topic, [sender], [payload], states, to=to)
         self._deliver(t_s)
 
@@ -263,10 +318,24 @@ class Datalink:
 
     def last(self, receiver: int, sender: int, topic: str = "state") -> Received | None:
         """The last message ``receiver`` got from ``sender`` on ``topic`` (None: nothing yet)."""
-        return self._last.get(topic, {}).get(receiver, {}).get(sender)
+        if topic != "state":
+            return self._last.get(topic, {}).get(receiver, {}).get(sender)
+        r, s = self._col.get(receiver), self._col.get(sender)
+        if r is None or s is None:
+            return None
+        t_sent = float(self._st_sent[r, s])
+        if t_sent != t_sent:  # NaN: nothing yet
+            return None
+        return Received(self._st_payload[r, s], t_sent, float(self._st_recv[r, s]))
 
     def inbox(self, receiver: int, topic: str) -> Received | None:
         """The newest message on ``topic`` that ``receiver`` holds, from any sender."""
+        if topic == "state":
+            r = self._col.get(receiver)
+            row = self._st_sent[r] if r is not None else np.full(1, np.nan)
+            if np.isnan(row).all():
+                return None
+            return self.last(receiver, self.ids[int(np.nanargmax(row))], topic)
         box = self._last.get(topic, {}).get(receiver, {})
         return max(box.values(), key=lambda m: m.t_sent_s) if box else None
 
