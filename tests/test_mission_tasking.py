@@ -197,3 +197,23 @@ def test_no_reattack_of_a_destroyed_target_or_while_a_striker_is_inbound():
     ctx.targets["T1"].destroyed_t, ctx.targets["T1"].bda_at = 140.0, 150.0
     tasking.check_bda(150.0)
     assert ctx.targets["T1"].wave == 0 and "reattack" not in kinds(log)
+
+
+def test_routes_after_the_split_start_on_each_uavs_own_layer():
+    # Two strikers of one target, at the same height when the group splits (the join left
+    # them there), get routes on their own layers (40 m apart in make_ctx) down to their own
+    # stack levels over the target: never the same level on the way in.
+    ctx, log, tasking, alloc, arrival = _mission(
+        [(-3000.0, 0.0, 2119.0), (-3000.0, 120.0, 2119.0)],
+        {1: "B", 2: "B"},
+        [("T1", (4000.0, 0.0, 0.0), 1.0)],
+    )
+    for t in ctx.tasks.values():
+        t.role, t.target = "striker", "T1"
+    for u in (1, 2):
+        m, t = ctx.member(u), ctx.tasks[u]
+        tasking.flight.send(t, m, m.state, tasking.flight.aim(t), "to target", "ingress")
+    w1, w2 = (ctx.tasks[u].route.waypoints for u in (1, 2))
+    assert w1[0, 2] == ctx.layer_alt[1] and w2[0, 2] == ctx.layer_alt[2]
+    # every waypoint of one at least 30 m below every waypoint of the other: no crossing
+    assert w2[:, 2].min() - w1[:, 2].max() >= 30.0, (w1[:, 2], w2[:, 2])

@@ -25,6 +25,7 @@ from decision.errors import InvalidInput
 from decision.threats import ThreatField
 from uavsim.batch.campaign import BatchError, ResultLog, draw_varied, parse_vary, plan_cases, run_batch
 from uavsim.core.scenario import parse_scenario
+from uavsim.io.mcap_read import read_states
 from uavsim.mission.planner import MissionPlanner, flight_time_s, forecast_wind_enu
 from uavsim.runner import run_scenario
 
@@ -356,8 +357,19 @@ def test_mini_raid_two_strikers_per_target_in_wind_arrive_together(tmp_path):
     assert all(u["status"] == "ok" for u in s["uavs"])
     assert set(spreads) == {"T1", "T2"}, arrivals  # both strikers of both targets accounted for
     assert max(spreads.values()) <= 2.0, spreads
-    # no separation check here: mini_raid's split already brings a jammer and a striker
-    # within the 30 m threshold in still air (27.5 m on main); see the paper scenario below
+    # The strikers of one target arrive together over one point: from the split on their
+    # levels (each on its own layer, then its own stack level) keep them apart all the way,
+    # checked on the flown tracks, not on the separation monitor. (The whole fleet's closest
+    # pair is not checked here: right after mini_raid's early split a UAV still climbing from
+    # the formation's join layer onto its own can cross another's path within 30 m.)
+    states = read_states(tmp_path / "run.mcap")
+    for tid, arr in arrivals.items():
+        a, b = sorted(arr)
+        n = min(len(states[a]["t_s"]), len(states[b]["t_s"]))
+        d = np.linalg.norm(
+            np.asarray(states[a]["pos_enu_m"])[:n] - np.asarray(states[b]["pos_enu_m"])[:n], axis=1
+        )
+        assert d.min() >= 30.0, (tid, a, b, float(d.min()))
 
 
 @pytest.mark.slow

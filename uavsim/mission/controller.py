@@ -173,8 +173,17 @@ class MissionController(ControllerBase):
         self.world_events = WorldEvents(ctx, self.planner, self.arrival, self.engagement, self.tasking.lose)
         self.operator = OperatorCommands(ctx, self.tasking)
         self.group_flight.build()
+        # Stack levels over the targets in the order of the strikers' layers, so that two
+        # strikers descending or climbing from their layers onto their stack levels never
+        # swap heights on the way in.
         ctx.striker_rank = {
-            u: k for k, u in enumerate(sorted(u for u, t in ctx.tasks.items() if t.cls == "B"))
+            u: k
+            for k, u in enumerate(
+                sorted(
+                    (u for u, t in ctx.tasks.items() if t.cls == "B"),
+                    key=lambda u: (ctx.layer_alt.get(u, 0.0), u),
+                )
+            )
         }
         self.tasking.allocate_initial()
 

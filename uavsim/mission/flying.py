@@ -55,8 +55,16 @@ class TaskFlight:
     def plan(self, m: Member, st: UAVState, goal: np.ndarray, why: str) -> tuple[Route | None, np.ndarray]:
         """The planner's route from ``st`` to ``goal`` [ENU m] and its waypoints (the straight
         leg when the planner finds none): the decision half of :meth:`send`."""
-        r = self.planner.plan(m, st.pos_enu_m, st.course_rad, goal, why=why)
-        return r, (r.waypoints if r is not None else np.array([st.pos_enu_m, goal]))
+        start = st.pos_enu_m
+        layer = self.ctx.layer_alt.get(m.id)
+        if layer is not None:
+            # From where it is, but on its own layer: after the split a route keeps the
+            # UAV's level (unique in its group) until the goal's, not whatever height the
+            # formation's join left it at -- two strikers of one target converge on the
+            # same point, and only their levels keep them apart on the way.
+            start = np.array([start[0], start[1], layer])
+        r = self.planner.plan(m, start, st.course_rad, goal, why=why)
+        return r, (r.waypoints if r is not None else np.array([start, goal]))
 
     def follow(
         self, task: Task, m: Member, st: UAVState, plan: tuple[Route | None, np.ndarray], phase: str
