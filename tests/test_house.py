@@ -54,7 +54,9 @@ def test_import_contracts_kept():
     assert r.returncode == 0 and "broken" not in r.stdout.replace("0 broken", ""), r.stdout[-4000:]
 
 
-def test_only_the_airframe_module_imports_jsbsim():
+def test_only_the_airframe_family_imports_jsbsim():
+    # The airframe facade (uavsim/flight/airframe.py) composes the uavsim/flight/jsbsim_*.py
+    # parts; they, and nothing else, call JSBSim (README, "Layout").
     importers = []
     for path in list((REPO / "uavsim").rglob("*.py")) + list((REPO / "decision").rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -67,7 +69,43 @@ def test_only_the_airframe_module_imports_jsbsim():
             )
             if any(n == "jsbsim" or n.startswith("jsbsim.") for n in names):
                 importers.append(str(path.relative_to(REPO)))
-    assert importers == ["uavsim/flight/airframe.py"]
+    assert importers, "nothing imports jsbsim?"
+    assert all(re.fullmatch(r"uavsim/flight/jsbsim_\w+\.py", p) for p in importers), importers
+
+
+#: House style: no class over this many lines (build big behaviour from small injected parts).
+MAX_CLASS_LINES = 400
+
+
+def _long_classes(paths, root, limit: int = MAX_CLASS_LINES) -> list[str]:
+    """``"path:Class N lines"`` for every class (nested ones too) spanning more than ``limit`` lines."""
+    out = []
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef):
+                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
+                n = node.end_lineno - first + 1
+                if n > limit:
+                    out.append(f"{path.relative_to(root)}:{node.name} {n} lines")
+    return out
+
+
+def test_no_class_over_400_lines():
+    paths = sorted(list((REPO / "uavsim").rglob("*.py")) + list((REPO / "decision").rglob("*.py")))
+    assert len(paths) > 50
+    too_long = _long_classes(paths, REPO)
+    assert not too_long, f"classes over {MAX_CLASS_LINES} lines (split them into injected parts): {too_long}"
+
+
+def test_class_length_check_counts_decorators_and_nested_classes(tmp_path):
+    # The check itself must be able to fail: a 401-line class and a nested long class are caught.
+    body = "\n".join(f"    x{i} = {i}" for i in range(399))
+    (tmp_path / "a.py").write_text(f"@dataclass\nclass Big:\n{body}\n")  # decorator + 1 + 399 = 401
+    (tmp_path / "b.py").write_text(f"class Small:\n{body}\n")  # 400: allowed
+    inner = "\n".join(f"        y{i} = {i}" for i in range(401))
+    (tmp_path / "c.py").write_text(f"def f():\n    class Inner:\n{inner}\n")
+    got = _long_classes(sorted(tmp_path.glob("*.py")), tmp_path, 400)
+    assert got == ["a.py:Big 401 lines", "c.py:Inner 402 lines"], got
 
 
 def test_help_imports_no_heavy_package():

@@ -618,7 +618,7 @@ def test_fast_stream_path_matches_careful_path_and_handles_nan():
     fast = MavlinkLink("udpout:127.0.0.1:9", [1], ORIGIN)
     slow = MavlinkLink("udpout:127.0.0.1:9", [1], ORIGIN)
     got_slow: list[bytes] = []
-    slow._queue = got_slow.append
+    slow.streams._queue = got_slow.append  # the frames the careful path queues
     rng = np.random.default_rng(11)
     try:
         for k in range(200):
@@ -628,8 +628,8 @@ def test_fast_stream_path_matches_careful_path_and_handles_nan():
             s.vel_enu_mps = rng.normal(0, 40, 3)
             s.fuel_kg = float(rng.uniform(0, 30))
             tb, tu = int(k * 370), k * 370_000
-            pk = fast._stream_fast(fast._enc[1], 1, s, due, tb, tu)
-            slow._stream_slow(slow._enc[1], 1, s, due, tb, tu)
+            pk = fast.streams.stream_fast(fast._enc[1], 1, s, due, tb, tu)
+            slow.streams.stream_slow(slow._enc[1], 1, s, due, tb, tu)
             assert pk == got_slow, k
             got_slow.clear()
         s.roll_rad = float("nan")
