@@ -237,9 +237,29 @@ class CostGrid:
         -------
         CostGrid
         """
-        pts = self.points()
-        rho = self.rho + extra.density(pts, radar_ranges=radar_ranges)
-        blocked = self.blocked | extra.points_in_no_fly(pts) if extra.no_fly else self.blocked
+        reach = _reach_box(extra, radar_ranges)
+        if reach is None:
+            pts = self.points()
+            rho = self.rho + extra.density(pts, radar_ranges=radar_ranges)
+        else:
+            # only the nodes the new threats can reach (elsewhere they add exact zeros)
+            x0, _, y0, _ = self.bounds
+            h = self.spacing_m
+            i0 = max(0, int(math.floor((reach[0] - x0) / h)) - 1)
+            i1 = min(self.nx - 1, int(math.ceil((reach[1] - x0) / h)) + 1)
+            j0 = max(0, int(math.floor((reach[2] - y0) / h)) - 1)
+            j1 = min(self.ny - 1, int(math.ceil((reach[3] - y0) / h)) + 1)
+            rho = self.rho.copy()
+            if i0 <= i1 and j0 <= j1:
+                gi, gj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
+                k = (gi * self.ny + gj).ravel()
+                sub = np.stack([x0 + h * gi.ravel(), y0 + h * gj.ravel(), np.full(k.size, self.z_m)], axis=1)
+                rho[k] = self.rho[k] + extra.density(sub, radar_ranges=radar_ranges)
+            pts = None
+        if extra.no_fly:
+            blocked = self.blocked | extra.points_in_no_fly(self.points() if pts is None else pts)
+        else:
+            blocked = self.blocked
         return CostGrid(
             self.bounds, self.spacing_m, self.nx, self.ny, self.z_m, rho, blocked, self.w_len, self.w_threat
         )
@@ -283,6 +303,35 @@ class CostGrid:
             B.append(b)
             C.append(c)
         return np.concatenate(A), np.concatenate(B), np.concatenate(C)
+
+    def _edges_at(self, nodes: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``"guide"`` / ``"hard"`` edges with an end in ``nodes``: the same ``(a, b, cost)``
+        triples, same arithmetic and order, as the subset of :meth:`_edges` that touches
+        ``nodes``, without building every edge of the map."""
+        nx, ny = self.nx, self.ny
+        n = nx * ny
+        di = np.array([o[0] for o in _OFFSETS])
+        dj = np.array([o[1] for o in _OFFSETS])
+        i, j = (nodes // ny)[:, None], (nodes % ny)[:, None]
+        # tails ``a`` of each offset's edges at the nodes (node = a, or node = b), flagged on
+        # (offset, a): flatnonzero lists them offset by offset, tails in index order
+        tail = np.zeros(len(_OFFSETS) * n, dtype=bool)
+        off = np.arange(len(_OFFSETS)) * n
+        fwd = (i + di < nx) & (j + dj >= 0) & (j + dj < ny)
+        bwd = (i - di >= 0) & (j - dj >= 0) & (j - dj < ny)
+        node = nodes[:, None] + off
+        step = di * ny + dj
+        tail[(node)[fwd]] = True
+        tail[(node - step)[bwd]] = True
+        key = np.flatnonzero(tail)
+        o, a = key // n, key % n
+        b = a + step[o]
+        length = (self.spacing_m * np.hypot(di, dj))[o]
+        c = length * (self.w_len + self.w_threat * (0.5 * (self.rho[a] + self.rho[b])))
+        bad = self.blocked[a] | self.blocked[b]
+        if mode == "guide":
+            return a, b, np.where(bad, c * _NOFLY_PENALTY, c)
+        return a[~bad], b[~bad], c[~bad]
 
     def cost_to_go(self, goals: Sequence[tuple[Point, float]], mode: str = "guide") -> np.ndarray:
         """Grid cost-to-go to the cheapest of several goals (scipy csgraph Dijkstra).
@@ -425,16 +474,42 @@ class CostGrid:
         x0, _, y0, _ = self.bounds
         fx = (Q[:, 0] - x0) / self.spacing_m
         fy = (Q[:, 1] - y0) / self.spacing_m
-        i = np.clip(fx.astype(int), 0, self.nx - 2)
-        j = np.clip(fy.astype(int), 0, self.ny - 2)
-        tx = np.clip(fx - i, 0.0, 1.0)
-        ty = np.clip(fy - j, 0.0, 1.0)
+        # clip as minimum/maximum and flat indices: the same values with fewer numpy calls
+        # (this runs once per search expansion)
+        i = np.minimum(np.maximum(fx.astype(int), 0), self.nx - 2)
+        j = np.minimum(np.maximum(fy.astype(int), 0), self.ny - 2)
+        tx = np.minimum(np.maximum(fx - i, 0.0), 1.0)
+        ty = np.minimum(np.maximum(fy - j, 0.0), 1.0)
+        flat = ctg.reshape(-1)
+        k = i * self.ny + j
+        ux, uy = 1 - tx, 1 - ty
         return (
-            (1 - tx) * (1 - ty) * ctg[i, j]
-            + tx * (1 - ty) * ctg[i + 1, j]
-            + (1 - tx) * ty * ctg[i, j + 1]
-            + tx * ty * ctg[i + 1, j + 1]
+            ux * uy * flat[k]
+            + tx * uy * flat[k + self.ny]
+            + ux * ty * flat[k + 1]
+            + tx * ty * flat[k + self.ny + 1]
         )
+
+
+def _reach_box(extra: ThreatField, radar_ranges: np.ndarray) -> tuple[float, float, float, float] | None:
+    """``(x0, x1, y0, y1)`` [m] outside which ``extra``'s radars and weapon sites add no density
+    (padded by 1 m), or ``None`` when it has threats without a bounded reach (weather, radars
+    with a horizon cap) or none at all."""
+    if extra.weather or not (extra.radars or extra.weapons) or any(r.use_horizon for r in extra.radars):
+        return None
+    lo, hi = [], []
+    for r, R in zip(extra.radars, radar_ranges):
+        lo.append((r.pos_enu_m[0] - R, r.pos_enu_m[1] - R))
+        hi.append((r.pos_enu_m[0] + R, r.pos_enu_m[1] + R))
+    for w in extra.weapons:
+        lo.append((w.pos_enu_m[0] - w.r_max_m, w.pos_enu_m[1] - w.r_max_m))
+        hi.append((w.pos_enu_m[0] + w.r_max_m, w.pos_enu_m[1] + w.r_max_m))
+    return (
+        min(p[0] for p in lo) - 1.0,
+        max(p[0] for p in hi) + 1.0,
+        min(p[1] for p in lo) - 1.0,
+        max(p[1] for p in hi) + 1.0,
+    )
 
 
 def repair_cost_to_go(
@@ -472,7 +547,7 @@ def repair_cost_to_go(
     n_solved : int
         Nodes solved again (0: nothing the field depends on changed).
     """
-    from scipy.sparse import coo_matrix
+    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
     if (old.nx, old.ny, old.bounds, old.spacing_m) != (new.nx, new.ny, new.bounds, new.spacing_m):
@@ -493,17 +568,23 @@ def repair_cost_to_go(
     for _ in range(int(math.ceil(math.log2(max(n, 2)))) + 2):
         flag = flag | flag[anc]
         anc2 = anc[anc]
-        if np.array_equal(anc2, anc):
+        if (anc2 == anc).all():
             break
         anc = anc2
     aff = flag & np.isfinite(val)
     k = int(aff.sum())
     if k == 0:
         return val.reshape(new.nx, new.ny), succ, 0
-    a, b, c = new._edges(mode)
-    fa, fb = aff[a], aff[b]
-    touch = fa | fb
-    a, b, c, fa, fb = a[touch], b[touch], c[touch], fa[touch], fb[touch]
+    if mode == "lower":
+        a, b, c = new._edges(mode)
+        fa, fb = aff[a], aff[b]
+        touch = fa | fb
+        a, b, c, fa, fb = a[touch], b[touch], c[touch], fa[touch], fb[touch]
+    else:
+        # only the edges at affected nodes, costed as the grid's own edges are (building
+        # every edge of the map was a third of a repair)
+        a, b, c = new._edges_at(np.flatnonzero(aff), mode)
+        fa, fb = aff[a], aff[b]
     # directed view u -> w of the edges that touch the affected set
     u = np.concatenate([a, b])
     w = np.concatenate([b, a])
@@ -523,7 +604,11 @@ def repair_cost_to_go(
     rows = np.concatenate([loc[w[inner]], np.full(su.size, k)])
     cols = np.concatenate([loc[u[inner]], loc[su]])
     data = np.concatenate([cc[inner], sc])
-    graph = coo_matrix((data, (rows, cols)), shape=(k + 1, k + 1)).tocsr()
+    # CSR built directly, rows and columns sorted (what coo -> csr gives: no duplicates here)
+    order = np.argsort(rows * (k + 1) + cols)  # (row, column) keys are unique
+    indptr = np.zeros(k + 2, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=k + 1), out=indptr[1:])
+    graph = csr_matrix((data[order], cols[order], indptr), shape=(k + 1, k + 1))
     dist, pred = dijkstra(graph, indices=k, return_predecessors=True)
     val[nodes] = dist[:k]
     exit_of = np.full(k, -1)

@@ -68,6 +68,8 @@ _TWO_PI = 2.0 * math.pi
 _REPLAN_RISE_TOL = 0.005
 #: farthest shortcut (in waypoints) a re-plan's detour smoothing tries
 _SMOOTH_SPAN = 8
+#: routes up to this many waypoints have every shortcut costed in one batch by the smoothing
+_SMOOTH_BATCH_MAX = 48
 #: a re-plan's pursued detour drops points within this fraction of a leg of the straight
 #: line (before smoothing; the refinement moves the kept ones)
 _SIMPLIFY_TOL = 0.05
@@ -406,6 +408,10 @@ class _GridHeuristic:
     def many(self, Q: np.ndarray) -> np.ndarray:
         """Heuristic at points Q (N, 3): bilinear grid cost-to-go, never below straight line."""
         v = self.grid.interp(self.ctg, Q)
+        if self.gpos.shape[0] == 1:  # one goal: the same values without the goal axis
+            d = Q - self.gpos[0]
+            dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+            return np.maximum(v, self.w_len * np.sqrt((dx * dx + dy * dy) + dz * dz) + self.gctg[0])
         lb = np.min(
             self.w_len * np.linalg.norm(Q[:, None, :] - self.gpos[None, :, :], axis=2) + self.gctg, axis=1
         )
@@ -451,6 +457,7 @@ def _astar(
     off_2, gam_2 = np.meshgrid(offsets, gammas, indexing="ij")
     off_g, gam_g = off_2.ravel(), gam_2.ravel()
     cos_g, sin_g = np.cos(gam_g), np.sin(gam_g)
+    gz_reach = float(np.max(np.abs(sin_g)))  # largest climb of one leg, per metre
     gpos = np.array([g.pos for g in goals])
     gctg = np.array([g.ctg for g in goals])
     gctl = np.array([g.ctg_len for g in goals])
@@ -461,10 +468,15 @@ def _astar(
 
     h_base = heur.many if heur is not None else h_euclid
     sin_c, sin_d = math.sin(lim.max_climb_rad), math.sin(lim.max_dive_rad)
+    one_goal = len(goals) == 1
 
     def h_many(Q):
         # a route climbs at most sin(gamma_max) per metre flown: length >= |dz| / sin(gamma)
         dz = gpos[None, :, 2] - Q[:, None, 2]
+        if sin_c > 0 and sin_d > 0:  # no inf / nan possible: the same values, fewer calls
+            need = np.where(dz > 0, dz / sin_c, -dz / sin_d)
+            lb = (w_len * need + gctg)[:, 0] if one_goal else np.min(w_len * need + gctg, axis=1)
+            return np.maximum(h_base(Q), lb)
         with np.errstate(divide="ignore", invalid="ignore"):
             need = np.where(
                 dz > 0,
@@ -542,15 +554,26 @@ def _astar(
         # fan expansion
         hd = psi + off_g
         q = p + np.stack([leg * cos_g * np.cos(hd), leg * cos_g * np.sin(hd), leg * sin_g], axis=1)
-        keep = (
-            (q[:, 2] >= lim.z_min_m)
-            & (q[:, 2] <= lim.z_max_m)
-            & (q[:, 0] >= x0)
-            & (q[:, 0] <= x1)
-            & (q[:, 1] >= y0)
-            & (q[:, 1] <= y1)
-        )
-        q, hd = q[keep], hd[keep]
+        px, py, pz = float(p[0]), float(p[1]), float(p[2])
+        if not (
+            x0 <= px - leg
+            and px + leg <= x1
+            and y0 <= py - leg
+            and py + leg <= y1
+            and lim.z_min_m <= pz - leg * gz_reach
+            and pz + leg * gz_reach <= lim.z_max_m
+        ):
+            # near the map edge or the altitude band (otherwise every successor is inside:
+            # it is at most one leg away, and rounding is monotone)
+            keep = (
+                (q[:, 2] >= lim.z_min_m)
+                & (q[:, 2] <= lim.z_max_m)
+                & (q[:, 0] >= x0)
+                & (q[:, 0] <= x1)
+                & (q[:, 1] >= y0)
+                & (q[:, 1] <= y1)
+            )
+            q, hd = q[keep], hd[keep]
         nc = cand.size
         if nc + q.shape[0] == 0:
             continue
@@ -567,7 +590,12 @@ def _astar(
             continue
         cost, length, hit = cost[nc:], length[nc:], hit[nc:]
         gl = GL[n] + length
-        dist_lb = np.min(np.linalg.norm(q[:, None, :] - gpos[None, :, :], axis=2) + gctl, axis=1)
+        if one_goal:  # the same values without the goal axis
+            dq = q - gpos[0]
+            dqx, dqy, dqz = dq[:, 0], dq[:, 1], dq[:, 2]
+            dist_lb = np.sqrt((dqx * dqx + dqy * dqy) + dqz * dqz) + gctl[0]
+        else:
+            dist_lb = np.min(np.linalg.norm(q[:, None, :] - gpos[None, :, :], axis=2) + gctl, axis=1)
         ok = (~hit) & (gl + dist_lb <= len_budget + 1e-6)
         if not np.any(ok):
             continue
@@ -630,9 +658,25 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
     K = W.shape[0]
     if K <= 2:
         return W
-    leg_cost = _segments_feasible(
-        ctx, W[:-1], W[1:], free_short=np.arange(K - 1) == 0 if first_free else None
-    )
+    C = None
+    if K <= _SMOOTH_BATCH_MAX:
+        # every shortcut costed in one integration call (segment costs do not depend on the
+        # batch, so the rule below sees the same numbers as costing each waypoint's in turn)
+        ia, ja = np.triu_indices(K, 1)
+        dw = np.diff(W, axis=0)
+        dp = W[ja] - W[ia]
+        land = _landing_ok(
+            ia, ja, np.arctan2(dp[:, 1], dp[:, 0]), np.arctan2(dw[:, 1], dw[:, 0]), psi_out, lim.max_turn_rad
+        )
+        ia, ja = ia[land], ja[land]
+        c_all = _segments_feasible(ctx, W[ia], W[ja], free_short=(ia == 0) if first_free else None)
+        C = np.full((K, K), math.inf)
+        C[ia, ja] = c_all
+        leg_cost = C[np.arange(K - 1), np.arange(1, K)]
+    else:
+        leg_cost = _segments_feasible(
+            ctx, W[:-1], W[1:], free_short=np.arange(K - 1) == 0 if first_free else None
+        )
     cum = np.concatenate([[0.0], np.cumsum(leg_cost)])
     kept = [0]
     i = 0
@@ -656,8 +700,11 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
                     nxt[k] = psi_ij[k] if psi_out is None else psi_out
             ok &= _turn_ok(psi_ij, nxt, lim.max_turn_rad)
             if np.any(ok):
-                free = np.full(int(ok.sum()), first_free and i == 0)
-                c = _segments_feasible(ctx, a[ok], b[ok], free_short=free)
+                if C is not None:
+                    c = C[i, js[ok]]
+                else:
+                    free = np.full(int(ok.sum()), first_free and i == 0)
+                    c = _segments_feasible(ctx, a[ok], b[ok], free_short=free)
                 sub = cum[js[ok]] - cum[i]
                 good = c <= sub + 1e-9
                 if np.any(good):
@@ -669,24 +716,46 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
     return W[kept]
 
 
+def _landing_ok(
+    ia: np.ndarray,
+    ja: np.ndarray,
+    psi_ij: np.ndarray,
+    leg_psi: np.ndarray,
+    psi_out: float | None,
+    max_turn: float,
+) -> np.ndarray:
+    """Shortcuts ``i -> j`` worth costing for the smoothing: every consecutive leg (the
+    sub-path costs) and the shortcuts whose turn onto the leg after ``j`` (or the approach
+    heading) may be within the limit. The margin keeps any shortcut the exact test could
+    accept, so the smoothing chooses as if every shortcut were costed."""
+    K = leg_psi.size + 1
+    nxt = np.where(ja < K - 1, leg_psi[np.minimum(ja, K - 2)], psi_ij if psi_out is None else psi_out)
+    return (ja == ia + 1) | (np.abs(_wrap(nxt - psi_ij)) <= max_turn + 1e-7)
+
+
 def _simplify(P: np.ndarray, tol: float) -> np.ndarray:
     """Indices of the points Douglas-Peucker keeps of a polyline P (K, 2) at tolerance [m]."""
-    keep = np.zeros(P.shape[0], dtype=bool)
-    keep[[0, -1]] = True
-    stack = [(0, P.shape[0] - 1)]
+    # plain floats: the detours are short, numpy's per-call cost dominated (same arithmetic)
+    X, Y = P[:, 0].tolist(), P[:, 1].tolist()
+    keep = [False] * len(X)
+    keep[0] = keep[-1] = True
+    stack = [(0, len(X) - 1)]
     while stack:
         i, j = stack.pop()
         if j <= i + 1:
             continue
-        a, d = P[i], P[j] - P[i]
-        q = P[i + 1 : j] - a
-        n = math.hypot(d[0], d[1])
-        dist = np.abs(q[:, 0] * d[1] - q[:, 1] * d[0]) / n if n > 0 else np.hypot(q[:, 0], q[:, 1])
-        k = int(np.argmax(dist))
+        ax, ay = X[i], Y[i]
+        dx, dy = X[j] - ax, Y[j] - ay
+        n = math.hypot(dx, dy)
+        if n > 0:
+            dist = [abs((X[m] - ax) * dy - (Y[m] - ay) * dx) / n for m in range(i + 1, j)]
+        else:
+            dist = np.hypot(np.array(X[i + 1 : j]) - ax, np.array(Y[i + 1 : j]) - ay).tolist()
+        k = max(range(len(dist)), key=dist.__getitem__)  # first maximum, as argmax
         if dist[k] > tol:
             keep[i + 1 + k] = True
             stack += [(i, i + 1 + k), (i + 1 + k, j)]
-    return np.nonzero(keep)[0]
+    return np.flatnonzero(np.array(keep))
 
 
 def _smooth_pairs(
@@ -706,14 +775,16 @@ def _smooth_pairs(
     ia, ja = np.triu_indices(K, 1)
     near = ja - ia <= _SMOOTH_SPAN
     ia, ja = ia[near], ja[near]
-    c = _segments_feasible(ctx, W[ia], W[ja], free_short=(ia == 0) if first_free else None)
-    C = np.full((K, K), math.inf)
-    C[ia, ja] = c
-    cum = np.concatenate([[0.0], np.cumsum(C[np.arange(K - 1), np.arange(1, K)])])
     d = W[None, :, :] - W[:, None, :]
     psi_ij = np.arctan2(d[..., 1], d[..., 0])
     leg_psi = np.diff(W, axis=0)
     leg_psi = np.arctan2(leg_psi[:, 1], leg_psi[:, 0])
+    land = _landing_ok(ia, ja, psi_ij[ia, ja], leg_psi, psi_out, lim.max_turn_rad)
+    ia, ja = ia[land], ja[land]
+    c = _segments_feasible(ctx, W[ia], W[ja], free_short=(ia == 0) if first_free else None)
+    C = np.full((K, K), math.inf)
+    C[ia, ja] = c
+    cum = np.concatenate([[0.0], np.cumsum(C[np.arange(K - 1), np.arange(1, K)])])
     kept = [0]
     i = 0
     psi_prev = psi_in
@@ -766,6 +837,10 @@ def _refine(
         return W
     step = step0
     sweeps = 0
+    # a waypoint's option costs depend only on it, its two neighbours and the step: a
+    # waypoint whose neighbourhood no move touched since it was last costed at this step is
+    # not costed again (the same numbers: segment costs do not depend on the batch)
+    memo: dict[tuple[float, int, bytes], np.ndarray] = {}
     while step >= step_min:
         moved_any = False
         for parity in (1, 2):
@@ -775,22 +850,32 @@ def _refine(
             m = ks.size
             cand = W[ks][:, None, :] + step * _DIRS[None, :, :]  # (m, 8, 3)
             cand = np.concatenate([W[ks][:, None, :], cand], axis=1)  # option 0 = stay
-            a0 = np.repeat(W[ks - 1][:, None, :], 9, axis=1)
-            b1 = np.repeat(W[ks + 1][:, None, :], 9, axis=1)
-            free_in = np.repeat(((ks - 1 == 0) & first_free)[:, None], 9, axis=1)
-            A = np.concatenate([a0.reshape(-1, 3), cand.reshape(-1, 3)])
-            B = np.concatenate([cand.reshape(-1, 3), b1.reshape(-1, 3)])
-            free = np.concatenate([free_in.ravel(), np.zeros(m * 9, dtype=bool)])
-            c = _segments_feasible(ctx, A, B, free_short=free)
-            tot = (c[: m * 9] + c[m * 9 :]).reshape(m, 9)
-            # local turn at the moved point itself
-            din = cand - a0
-            dout = b1 - cand
-            tturn = np.abs(
-                _wrap(np.arctan2(dout[..., 1], dout[..., 0]) - np.arctan2(din[..., 1], din[..., 0]))
-            )
-            tot = np.where(tturn <= lim.max_turn_rad + 1e-9, tot, np.inf)
-            tot[:, 0] = np.minimum(tot[:, 0], (c[: m * 9] + c[m * 9 :]).reshape(m, 9)[:, 0])
+            if max_sweeps > 1:
+                keys = [(step, k, W[k - 1 : k + 2].tobytes()) for k in ks.tolist()]
+                todo = [q for q, key in enumerate(keys) if key not in memo]
+            else:  # one sweep per step: no waypoint is costed twice at a step
+                keys, todo = [], list(range(m))
+            if todo:
+                kt, ct, mt = (ks, cand, m) if not keys else (ks[todo], cand[todo], len(todo))
+                a0 = np.repeat(W[kt - 1][:, None, :], 9, axis=1)
+                b1 = np.repeat(W[kt + 1][:, None, :], 9, axis=1)
+                free_in = np.repeat(((kt - 1 == 0) & first_free)[:, None], 9, axis=1)
+                A = np.concatenate([a0.reshape(-1, 3), ct.reshape(-1, 3)])
+                B = np.concatenate([ct.reshape(-1, 3), b1.reshape(-1, 3)])
+                free = np.concatenate([free_in.ravel(), np.zeros(mt * 9, dtype=bool)])
+                c = _segments_feasible(ctx, A, B, free_short=free)
+                tt = (c[: mt * 9] + c[mt * 9 :]).reshape(mt, 9)
+                # local turn at the moved point itself
+                din = ct - a0
+                dout = b1 - ct
+                tturn = np.abs(
+                    _wrap(np.arctan2(dout[..., 1], dout[..., 0]) - np.arctan2(din[..., 1], din[..., 0]))
+                )
+                tt = np.where(tturn <= lim.max_turn_rad + 1e-9, tt, np.inf)
+                tt[:, 0] = np.minimum(tt[:, 0], (c[: mt * 9] + c[mt * 9 :]).reshape(mt, 9)[:, 0])
+                for q, row in zip(todo, tt) if keys else ():
+                    memo[keys[q]] = row
+            tot = np.array([memo[key] for key in keys]) if keys else tt
             best = np.argmin(tot, axis=1)
             gain = tot[np.arange(m), 0] - tot[np.arange(m), best]
             move = (best > 0) & (gain > 1e-9)
@@ -1251,7 +1336,7 @@ def replan(
             and cheap_grid() is not None
             and old_h.grid is oc.grid
             and old_h.gpos.shape == (1, 3)
-            and np.allclose(old_h.gpos[0], goal)
+            and all(abs(a - b) <= 1e-8 + 1e-5 * abs(b) for a, b in zip(old_h.gpos[0].tolist(), goal.tolist()))
             and float(old_h.gctg[0]) == 0.0
         ):
             old_h = None
@@ -1475,6 +1560,8 @@ def _grid_repair(
         js.append(rem.shape[0] - 1)
     J = np.array(js)
     psi_o = [float(leg_psi[j]) if j < leg_psi.size else psi_goal for j in js]
+    psi_free = np.array([v is None for v in psi_o])
+    psi_o_arr = np.array([0.0 if v is None else v for v in psi_o])
     suffix = np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
     gp = tree_path(grid, heur.succ, x_pos)
     sg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gp, axis=0), axis=1))]).tolist()
@@ -1496,75 +1583,109 @@ def _grid_repair(
     kseg = ka
     joined = None
     max_steps = int(2 * (sg[-1] + float(np.linalg.norm(rem[-1] - x_pos))) / leg) + 4
-    for step in range(max_steps):
-        px, py, pz = float(pos[0]), float(pos[1]), float(pos[2])
-        # pursue the grid path: its point one leg beyond the node nearest here
-        while ig + 1 < len(gx) and math.hypot(gx[ig + 1] - px, gy[ig + 1] - py) <= math.hypot(
-            gx[ig] - px, gy[ig] - py
-        ):
-            ig += 1
-        s_aim = sg[ig] + step_m
-        m = min(bisect.bisect_left(sg, s_aim), len(sg) - 1)
-        if m == 0 or s_aim >= sg[-1]:
-            ax, ay = (gx[-1], gy[-1]) if ig < len(gx) - 1 else (float(rem[-1, 0]), float(rem[-1, 1]))
-        else:
-            f = (s_aim - sg[m - 1]) / max(sg[m] - sg[m - 1], 1e-9)
-            ax, ay = gx[m - 1] + f * (gx[m] - gx[m - 1]), gy[m - 1] + f * (gy[m] - gy[m - 1])
-        if math.hypot(ax - px, ay - py) < 1e-6:
-            ax, ay = float(rem[-1, 0]), float(rem[-1, 1])
-        turn = (math.atan2(ay - py, ax - px) - psi + math.pi) % _TWO_PI - math.pi
-        hd = psi + max(-lim.max_turn_rad, min(lim.max_turn_rad, turn))
-        dz = max(-step_m * sin_d, min(step_m * sin_c, z_aim - pz))
-        h = math.sqrt(max(step_m * step_m - dz * dz, 0.0))
-        nxt = np.array([px + h * math.cos(hd), py + h * math.sin(hd), pz + dz])
-        lo_x, hi_x = min(px, nxt[0]), max(px, nxt[0])
-        lo_y, hi_y = min(py, nxt[1]), max(py, nxt[1])
-        if any(lo_x <= b[1] and hi_x >= b[0] and lo_y <= b[3] and hi_y >= b[2] for b in boxes):
-            # near a no-fly zone: the heading closest to the wanted one whose leg stays out
-            fan = psi + np.linspace(-lim.max_turn_rad, lim.max_turn_rad, max(cfg.n_headings, 3))
-            fan = fan[np.argsort(np.abs(_wrap(fan - hd)))]
-            ends = pos + np.column_stack([h * np.cos(fan), h * np.sin(fan), np.full(fan.size, dz)])
-            clear = ~ctx.field.segments_hit_no_fly(np.repeat(pos[None, :], fan.size, axis=0), ends)
-            if not np.any(clear):
-                return None
-            k = int(np.argmax(clear))
-            hd, nxt = float(fan[k]), ends[k]
-        # where along the old route are we (projection, the segment index only moves on)
-        while True:
-            sx, sy = rx[kseg + 1] - rx[kseg], ry[kseg + 1] - ry[kseg]
-            t = ((px - rx[kseg]) * sx + (py - ry[kseg]) * sy) / max(sx * sx + sy * sy, 1e-12)
-            if t > 1.0 and kseg + 1 < len(len_l):
-                kseg += 1
-                continue
-            break
-        if cum_l[kseg] + min(max(t, 0.0), 1.0) * len_l[kseg] >= s_past:
-            # past the worsened stretch: cost the legs straight to the rejoin points
-            d = rem[J] - pos
-            dist = np.linalg.norm(d, axis=1)
-            ok = (dist <= connect) & ((dist >= lim.min_leg_m - 1e-6) | (free and step == 0))
-            if np.any(ok):
-                psi_l = np.arctan2(d[:, 1], d[:, 0])
-                ok &= _turn_ok(psi, psi_l, lim.max_turn_rad) & ctx.climb_ok(pos, rem[J])
-                ok &= np.array(
-                    [
-                        psi_o[k] is None or bool(_turn_ok(psi_l[k], psi_o[k], lim.max_turn_rad))
-                        for k in range(J.size)
-                    ]
+    # The pursuit is generated a chunk of steps ahead and the rejoin test of every step in
+    # the chunk is costed in one integration call (segment costs do not depend on the
+    # batch), then the steps are scanned in order: the same first rejoin as testing step by
+    # step, without one integration call per step.
+    step = 0
+    chunk = 3
+    dead = False  # the pursuit cannot go on (blocked fan or altitude band)
+    while joined is None and not dead and step < max_steps:
+        steps: list[tuple[int, np.ndarray, float, np.ndarray, float, bool]] = []
+        while (len(steps) < chunk or not (steps and steps[-1][5])) and step < max_steps:
+            px, py, pz = float(pos[0]), float(pos[1]), float(pos[2])
+            # pursue the grid path: its point one leg beyond the node nearest here
+            while ig + 1 < len(gx) and math.hypot(gx[ig + 1] - px, gy[ig + 1] - py) <= math.hypot(
+                gx[ig] - px, gy[ig] - py
+            ):
+                ig += 1
+            s_aim = sg[ig] + step_m
+            m = min(bisect.bisect_left(sg, s_aim), len(sg) - 1)
+            if m == 0 or s_aim >= sg[-1]:
+                ax, ay = (gx[-1], gy[-1]) if ig < len(gx) - 1 else (float(rem[-1, 0]), float(rem[-1, 1]))
+            else:
+                f = (s_aim - sg[m - 1]) / max(sg[m] - sg[m - 1], 1e-9)
+                ax, ay = gx[m - 1] + f * (gx[m] - gx[m - 1]), gy[m - 1] + f * (gy[m] - gy[m - 1])
+            if math.hypot(ax - px, ay - py) < 1e-6:
+                ax, ay = float(rem[-1, 0]), float(rem[-1, 1])
+            turn = (math.atan2(ay - py, ax - px) - psi + math.pi) % _TWO_PI - math.pi
+            hd = psi + max(-lim.max_turn_rad, min(lim.max_turn_rad, turn))
+            dz = max(-step_m * sin_d, min(step_m * sin_c, z_aim - pz))
+            h = math.sqrt(max(step_m * step_m - dz * dz, 0.0))
+            nxt = np.array([px + h * math.cos(hd), py + h * math.sin(hd), pz + dz])
+            lo_x, hi_x = min(px, nxt[0]), max(px, nxt[0])
+            lo_y, hi_y = min(py, nxt[1]), max(py, nxt[1])
+            if any(lo_x <= b[1] and hi_x >= b[0] and lo_y <= b[3] and hi_y >= b[2] for b in boxes):
+                # near a no-fly zone: the heading closest to the wanted one whose leg stays out
+                fan = psi + np.linspace(-lim.max_turn_rad, lim.max_turn_rad, max(cfg.n_headings, 3))
+                fan = fan[np.argsort(np.abs(_wrap(fan - hd)))]
+                ends = pos + np.column_stack([h * np.cos(fan), h * np.sin(fan), np.full(fan.size, dz)])
+                clear = ~ctx.field.segments_hit_no_fly(np.repeat(pos[None, :], fan.size, axis=0), ends)
+                if not np.any(clear):
+                    dead = True
+                    break
+                k = int(np.argmax(clear))
+                hd, nxt = float(fan[k]), ends[k]
+            # where along the old route are we (projection, the segment index only moves on)
+            while True:
+                sx, sy = rx[kseg + 1] - rx[kseg], ry[kseg + 1] - ry[kseg]
+                t = ((px - rx[kseg]) * sx + (py - ry[kseg]) * sy) / max(sx * sx + sy * sy, 1e-12)
+                if t > 1.0 and kseg + 1 < len(len_l):
+                    kseg += 1
+                    continue
+                break
+            past = cum_l[kseg] + min(max(t, 0.0), 1.0) * len_l[kseg] >= s_past
+            steps.append((step, pos, psi, nxt, hd, past))
+            step += 1
+            if not lim.z_min_m <= nxt[2] <= lim.z_max_m:
+                dead = True  # this step may still rejoin; none follows it
+                break
+            pos, psi = nxt, hd
+        chunk *= 2
+        # rejoin tests of the chunk's steps past the worsened stretch: legs straight to the
+        # rejoin points, against one more pursuit leg plus the field's cost-to-go
+        tests: list[tuple[int, np.ndarray]] = []
+        qs = [q for q, stp in enumerate(steps) if stp[5]]
+        if qs:
+            # every (step, rejoin point) pair at once: the same elementwise tests
+            PS = np.array([steps[q][1] for q in qs])
+            PV = np.array([steps[q][2] for q in qs])
+            first = np.array([free and steps[q][0] == 0 for q in qs])
+            d = rem[J][None, :, :] - PS[:, None, :]
+            dist = np.linalg.norm(d, axis=2)
+            OK = (dist <= connect) & ((dist >= lim.min_leg_m - 1e-6) | first[:, None])
+            if OK.any():
+                psi_l = np.arctan2(d[..., 1], d[..., 0])
+                OK &= _turn_ok(PV[:, None], psi_l, lim.max_turn_rad) & ctx.climb_ok(
+                    PS[:, None, :], rem[J][None]
                 )
-            cand = np.nonzero(ok)[0]
-            if cand.size:
-                ends = np.vstack([rem[J[cand]], nxt[None, :]])
-                c, _, _, _, hit = ctx.legs(np.repeat(pos[None, :], ends.shape[0], axis=0), ends)
-                cont = float(c[-1] + heur.many(nxt[None, :])[0]) if not hit[-1] else math.inf
+                OK &= psi_free[None, :] | _turn_ok(psi_l, psi_o_arr[None, :], lim.max_turn_rad)
+            for r, q in enumerate(qs):
+                cand = np.nonzero(OK[r])[0]
+                if cand.size:
+                    tests.append((q, cand))
+        last = len(steps)
+        if tests:
+            A = np.concatenate([np.repeat(steps[q][1][None, :], cand.size + 1, axis=0) for q, cand in tests])
+            B = np.concatenate([np.vstack([rem[J[cand]], steps[q][3][None, :]]) for q, cand in tests])
+            c_all, _, _, _, hit_all = ctx.legs(A, B)
+            h_nxt = heur.many(np.array([steps[q][3] for q, _ in tests]))
+            o = 0
+            for r, (q, cand) in enumerate(tests):
+                c, hit = c_all[o : o + cand.size + 1], hit_all[o : o + cand.size + 1]
+                o += cand.size + 1
+                cont = float(c[-1] + h_nxt[r]) if not hit[-1] else math.inf
                 tot = np.where(hit[:-1], np.inf, c[:-1] + suffix[cand])
                 b = int(np.argmin(tot))
                 if tot[b] <= cont:
                     joined = int(cand[b])
+                    last = q
                     break
-        if not lim.z_min_m <= nxt[2] <= lim.z_max_m:
+        # the points flown before the rejoin (or the whole chunk)
+        for q in range(last):
+            pts.append(steps[q][3])
+        if joined is None and dead:
             return None
-        pts.append(nxt)
-        pos, psi = nxt, hd
     if joined is None:
         return None
     P_ = np.array(pts)

@@ -285,6 +285,15 @@ def _segments_cross_polygon(a: np.ndarray, b: np.ndarray, e: tuple) -> np.ndarra
     return np.any(hit & box, axis=1)
 
 
+def _reaching(pos: np.ndarray, r2: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int) -> np.ndarray:
+    """Indices of the threats at ``pos`` (T, 3) whose reach (squared radius ``r2`` [m^2], over
+    the first ``dims`` axes) may touch the box ``[lo, hi]`` [m]; the margin keeps every
+    threat whose density term could be nonzero (a dropped one contributes exact zeros)."""
+    p = pos[:, :dims]
+    q = np.minimum(np.maximum(p, lo[:dims]), hi[:dims]) - p
+    return ((q * q).sum(axis=1) <= r2 * (1.0 + 1e-6) + 1.0).nonzero()[0]
+
+
 @dataclass(frozen=True)
 class ThreatField:
     """The threat world: radars, weapon sites, no-fly zones, weather zones.
@@ -327,6 +336,7 @@ class ThreatField:
         c["w_rmin2"] = c["w_rmin"] ** 2
         c["w_rmax2"] = c["w_rmax"] ** 2
         c["w_inv_rmax2"] = 1.0 / c["w_rmax2"]
+        c["r_any_hor"] = bool(c["r_hor"].any())
         c["nfz"] = [(np.asarray(z.polygon_xy, dtype=float), z.z_min_m, z.z_max_m) for z in self.no_fly]
         c["nfz_edges"] = [_edges(p) for p, _, _ in c["nfz"]]
         c["nfz_box"] = [(p[:, 0].min(), p[:, 0].max(), p[:, 1].min(), p[:, 1].max()) for p, _, _ in c["nfz"]]
@@ -415,6 +425,7 @@ class ThreatField:
         jam_factors: Mapping[str, float] | None = None,
         *,
         radar_ranges: np.ndarray | None = None,
+        _box: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """Threat cost density rho at ENU points.
 
@@ -428,6 +439,9 @@ class ThreatField:
             Radar id -> range multiplier [1].
         radar_ranges : ndarray, optional
             Precomputed :meth:`radar_ranges` [m] (skips recomputing them in hot loops).
+        _box : tuple of two (3,) ndarray, optional
+            A box ``(lo, hi)`` ENU [m] known to hold every point (internal: given by
+            :meth:`segment_costs`); only radars and weapon sites that reach it are evaluated.
 
         Returns
         -------
@@ -439,19 +453,60 @@ class ThreatField:
             radar_ranges = self.radar_ranges(rcs_m2, jam_factors)
         c = self._cache
         rho = np.zeros(pts.shape[0])
+        if pts.shape[0] == 0:
+            return rho
+        if len(self.radars) or len(self.weapons):
+            # bounding box of the points (given by segment_costs from the segment ends)
+            if _box is None:
+                lo = np.array([pts[:, 0].min(), pts[:, 1].min(), pts[:, 2].min()])
+                hi = np.array([pts[:, 0].max(), pts[:, 1].max(), pts[:, 2].max()])
+            else:
+                lo, hi = _box
         if len(self.radars):
-            diff = pts[:, None, :] - c["r_pos"][None, :, :]
-            d2 = np.einsum("ijk,ijk->ij", diff, diff)
-            if np.any(c["r_hor"]):
+            if c["r_any_hor"]:
+                diff = pts[:, None, :] - c["r_pos"][None, :, :]
+                d2 = np.einsum("ijk,ijk->ij", diff, diff)
                 R = self._radar_eff_range(pts, radar_ranges)
                 rho += np.maximum(1.0 - d2 / (R * R), 0.0) @ c["r_w"]
             else:
-                rho += np.maximum(1.0 - d2 * (1.0 / (radar_ranges * radar_ranges)), 0.0) @ c["r_w"]
+                # only radars whose cover reaches the points' bounding box are evaluated (the
+                # planner integrates short batches that see a few of the field's radars); the
+                # others' terms are exact zeros, kept in the product so no bit of it changes
+                act = _reaching(c["r_pos"], radar_ranges * radar_ranges, lo, hi, 3)
+                if act.size:
+                    rp = c["r_pos"][act]
+                    dx = pts[:, 0:1] - rp[:, 0]
+                    dy = pts[:, 1:2] - rp[:, 1]
+                    dz = pts[:, 2:3] - rp[:, 2]
+                    # summed in the order numpy's einsum over (x, y, z) uses: (x^2 + z^2) + y^2
+                    d2 = (dx * dx + dz * dz) + dy * dy
+                    R = radar_ranges[act]
+                    t = np.maximum(1.0 - d2 * (1.0 / (R * R)), 0.0)
+                    if act.size == len(self.radars):
+                        T = t
+                    else:
+                        T = np.zeros((pts.shape[0], len(self.radars)))
+                        T[:, act] = t
+                    # the product over every radar, zeros included: BLAS sums in its own order
+                    rho += T @ c["r_w"]
         if len(self.weapons):
-            dxy = pts[:, None, :2] - c["w_pos"][None, :, :2]
-            dh2 = np.einsum("ijk,ijk->ij", dxy, dxy)
-            inside = (dh2 >= c["w_rmin2"]) & (dh2 <= c["w_rmax2"]) & (pts[:, 2:3] <= c["w_alt"])
-            rho += (inside * (1.0 - dh2 * c["w_inv_rmax2"])) @ c["w_peak"]
+            act = _reaching(c["w_pos"], c["w_rmax2"], lo, hi, 2)
+            act = act[c["w_alt"][act] >= lo[2]]
+            if act.size:
+                wp = c["w_pos"][act]
+                dx = pts[:, 0:1] - wp[:, 0]
+                dy = pts[:, 1:2] - wp[:, 1]
+                dh2 = dx * dx + dy * dy
+                inside = (
+                    (dh2 >= c["w_rmin2"][act]) & (dh2 <= c["w_rmax2"][act]) & (pts[:, 2:3] <= c["w_alt"][act])
+                )
+                t = inside * (1.0 - dh2 * c["w_inv_rmax2"][act])
+                if act.size == len(self.weapons):
+                    T = t
+                else:
+                    T = np.zeros((pts.shape[0], len(self.weapons)))
+                    T[:, act] = t
+                rho += T @ c["w_peak"]
         for wz in self.weather:
             band = (pts[:, 2] >= wz.z_min_m) & (pts[:, 2] <= wz.z_max_m)
             if wz.polygon_xy is not None:
@@ -527,16 +582,35 @@ class ThreatField:
         hit = np.zeros(a.shape[0], dtype=bool)
         if not self.no_fly:
             return hit
+        if a.shape[0] == 0:
+            return hit
         d = b - a
         lo_xy = np.minimum(a[:, :2], b[:, :2])
         hi_xy = np.maximum(a[:, :2], b[:, :2])
+        z_lo = np.minimum(a[:, 2], b[:, 2])
+        z_hi = np.maximum(a[:, 2], b[:, 2])
+        # zones whose box misses the box of all the segments are skipped before any per-segment test
+        gx0, gy0 = float(lo_xy[:, 0].min()), float(lo_xy[:, 1].min())
+        gx1, gy1 = float(hi_xy[:, 0].max()), float(hi_xy[:, 1].max())
+        gz0, gz1 = float(z_lo.min()), float(z_hi.max())
         for (_poly, z0, z1), (bx0, bx1, by0, by1), e in zip(
             self._cache["nfz"], self._cache["nfz_box"], self._cache["nfz_edges"]
         ):
+            if gx0 > bx1 or gx1 < bx0 or gy0 > by1 or gy1 < by0 or gz0 > z1 or gz1 < z0:
+                continue
             # cheap bounding-box rejection before the exact test
             near = (lo_xy[:, 0] <= bx1) & (hi_xy[:, 0] >= bx0) & (lo_xy[:, 1] <= by1) & (hi_xy[:, 1] >= by0)
-            near &= (np.minimum(a[:, 2], b[:, 2]) <= z1) & (np.maximum(a[:, 2], b[:, 2]) >= z0)
-            if not np.any(near):
+            near &= (z_lo <= z1) & (z_hi >= z0)
+            if not near.any():
+                continue
+            if z0 <= gz0 and gz1 <= z1:
+                # every segment lies inside the altitude band: the clip below would give
+                # t in [0, 1] exactly (rounding is monotone), so skip it
+                idx = near.nonzero()[0]
+                q0 = a[idx, :2]
+                q1 = q0 + d[idx, :2]
+                ends_in = _pip(np.concatenate([q0, q1]), e)
+                hit[idx] |= ends_in[: idx.size] | ends_in[idx.size :] | _segments_cross_polygon(q0, q1, e)
                 continue
             dz = d[:, 2]
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -588,17 +662,34 @@ class ThreatField:
         if radar_ranges is None:
             radar_ranges = self.radar_ranges(rcs_m2, jam_factors)
         d = b - a
-        length = np.sqrt(np.sum(d * d, axis=1))
+        dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+        length = np.sqrt((dx * dx + dy * dy) + dz * dz)  # np.sum(d * d, axis=1), fewer calls
         n = np.maximum(1, np.ceil(length / (sample_m or self.sample_m)).astype(int))
-        seg = np.repeat(np.arange(a.shape[0]), n)
-        # within-segment sample index k -> midpoint fraction (k + 0.5) / n
-        starts = np.cumsum(n) - n
-        k = np.arange(seg.size) - np.repeat(starts, n)
-        frac = (k + 0.5) / n[seg]
-        pts = a[seg] + frac[:, None] * d[seg]
-        rho = self.density(pts, radar_ranges=radar_ranges)
-        dl = (length / n)[seg]
         S = a.shape[0]
+        if S == 0:
+            z = np.zeros(0)
+            return z, z.copy(), z.copy(), np.zeros(0, dtype=bool)
+        n_lo, n_hi = (int(n.min()), int(n.max())) if S else (1, 1)
+        if n_lo == n_hi:
+            # every segment has the same sample count (a search fan): the same fractions
+            # without the per-sample index arithmetic
+            seg = np.repeat(np.arange(S), n_lo)
+            frac = np.tile((np.arange(n_lo) + 0.5) / n_lo, S)
+        else:
+            seg = np.repeat(np.arange(S), n)
+            # within-segment sample index k -> midpoint fraction (k + 0.5) / n
+            starts = np.cumsum(n) - n
+            k = np.arange(seg.size) - np.repeat(starts, n)
+            frac = (k + 0.5) / n[seg]
+        pts = a[seg] + frac[:, None] * d[seg]
+        # the samples lie between the segment ends (the culling margin absorbs rounding)
+        e0, e1 = np.minimum(a, b), np.maximum(a, b)
+        box = (
+            np.array([e0[:, 0].min(), e0[:, 1].min(), e0[:, 2].min()]),
+            np.array([e1[:, 0].max(), e1[:, 1].max(), e1[:, 2].max()]),
+        )
+        rho = self.density(pts, radar_ranges=radar_ranges, _box=box)
+        dl = (length / n)[seg]
         exposure = np.bincount(seg, weights=rho * dl, minlength=S)
         high = np.bincount(seg, weights=(rho > 0.0) * dl, minlength=S)
         hits = self.segments_hit_no_fly(a, b) if check_no_fly else np.zeros(S, dtype=bool)
