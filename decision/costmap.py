@@ -640,8 +640,9 @@ def tree_path(grid: CostGrid, succ: np.ndarray, p: Point) -> np.ndarray:
     x0, _, y0, _ = grid.bounds
     k = grid.node(p)
     out = [k]
-    while succ[k] >= 0 and len(out) <= grid.nx * grid.ny:
-        k = int(succ[k])
+    cap = grid.nx * grid.ny
+    nxt = succ.item  # plain ints: this walks a few hundred nodes one by one
+    while (k := nxt(k)) >= 0 and len(out) <= cap:
         out.append(k)
     idx = np.array(out)
     return np.column_stack([x0 + grid.spacing_m * (idx // grid.ny), y0 + grid.spacing_m * (idx % grid.ny)])

@@ -1205,11 +1205,12 @@ def replan(
     p = _check_point(position, "position", limits)
     if not math.isfinite(heading_rad):
         raise InvalidInput(f"heading_rad must be finite, got {heading_rad!r}")
-    if field.points_in_no_fly(p[None, :])[0]:
-        raise StartInNoFlyZone(f"current position {p.tolist()} lies inside a no-fly zone")
     W_old = np.asarray(previous.waypoints, dtype=float)
     goal = W_old[-1]
-    if field.points_in_no_fly(goal[None, :])[0]:
+    in_nfz = field.points_in_no_fly(np.stack([p, goal]))  # both ends in one test
+    if in_nfz[0]:
+        raise StartInNoFlyZone(f"current position {p.tolist()} lies inside a no-fly zone")
+    if in_nfz[1]:
         raise GoalInNoFlyZone(f"goal {goal.tolist()} lies inside a (new) no-fly zone")
     budget = limits.max_route_m - flown_m
     ctx = _Ctx(field, config, limits, jam_factors)
