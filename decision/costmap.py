@@ -437,12 +437,16 @@ class CostGrid:
         # path length from every node to its goal: pointer jumping on the predecessor tree
         P = self.points()[:, :2]
         par = np.where(pred < 0, np.arange(n)[None, :], pred)
-        acc = np.linalg.norm(P[None, :, :] - P[par], axis=2)
-        anc = par
+        # |P - P[par]| per node (np.linalg.norm's sum of squares, fewer calls)
+        dx, dy = P[None, :, 0] - P[par, 0], P[None, :, 1] - P[par, 1]
+        acc = np.sqrt(dx * dx + dy * dy)
+        # flat indices into the (goals, nodes) arrays: take_along_axis without its overhead
+        row = (np.arange(par.shape[0]) * n)[:, None]
+        anc = par + row
         for _ in range(int(math.ceil(math.log2(max(n, 2)))) + 1):
-            acc = acc + np.take_along_axis(acc, anc, axis=1)
-            anc2 = np.take_along_axis(anc, anc, axis=1)
-            if np.array_equal(anc2, anc):
+            acc = acc + acc.ravel()[anc]
+            anc2 = anc.ravel()[anc]
+            if (anc2 == anc).all():
                 break
             anc = anc2
         # the leftover (start -> its node) piece is flown at no threat: keep the bound honest

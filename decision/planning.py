@@ -601,20 +601,21 @@ def _astar(
             continue
         idx = np.nonzero(ok)[0]
         hq = h_many(q[idx])
+        # plain floats in the per-successor loop (the same IEEE arithmetic as numpy scalars)
+        cost_l, hd_l, gl_l, hq_l, q_l = cost.tolist(), hd.tolist(), gl.tolist(), hq.tolist(), q.tolist()
         for t, k in enumerate(idx.tolist()):
-            gk = g + cost[k]
-            qk = q[k]
-            kk = key(qk, hd[k])
+            gk = g + cost_l[k]
+            kk = key(q_l[k], hd_l[k])
             if best.get(kk, math.inf) <= gk:
                 continue
             best[kk] = gk
-            P.append(qk)
-            PSI.append(float(hd[k]))
+            P.append(q[k])
+            PSI.append(hd_l[k])
             G.append(gk)
-            GL.append(float(gl[k]))
+            GL.append(gl_l[k])
             PAR.append(n)
-            heapq.heappush(open_heap, (gk + scale * hq[t], gk, len(P) - 1))
-            heapq.heappush(lb_heap, (gk + hq[t], len(P) - 1))
+            heapq.heappush(open_heap, (gk + scale * hq_l[t], gk, len(P) - 1))
+            heapq.heappush(lb_heap, (gk + hq_l[t], len(P) - 1))
     if expansions > cfg.max_expansions:
         raise Unreachable(
             f"search budget of {cfg.max_expansions} expansions exhausted before any route to the goal"
