@@ -18,19 +18,32 @@ from uavsim.formation.shapes import ShapeSpec
 from uavsim.formation.spec import (
     MOVING_AIR_DECISION_FILTER_S,
     MOVING_AIR_GROUND_SPEED_TAU_S,
+    MOVING_AIR_K1_PER_S,
     parse_formations,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.mark.parametrize("env", [False, True])
-def test_moving_air_filters_are_opt_in(env):
-    # Off by default, also with an [environment]: in light turbulence with 10 m/s wind they do
-    # not yet give an assembled formation, and they cost separation (README).
-    ov = {"environment.turbulence": "light"} if env else {}
+@pytest.mark.parametrize(
+    "ov, tau, filt",
+    [
+        ({}, 0.0, 0.0),  # still air: the paper's guidance, bit-identical to before
+        ({"environment.turbulence": "none"}, 0.0, 0.0),  # an [environment] of still air
+        ({"environment.turbulence": "light"}, MOVING_AIR_GROUND_SPEED_TAU_S, MOVING_AIR_DECISION_FILTER_S),
+        ({"environment.wind_speed_mps": 10.0}, MOVING_AIR_GROUND_SPEED_TAU_S, MOVING_AIR_DECISION_FILTER_S),
+        # A key the scenario sets itself wins over the moving-air default.
+        (
+            {"environment.wind_speed_mps": 10.0, "formations.0.guidance.ground_speed_tau_s": 0.0},
+            0.0,
+            MOVING_AIR_DECISION_FILTER_S,
+        ),
+    ],
+)
+def test_moving_air_guidance_is_the_default_in_moving_air_only(ov, tau, filt):
     (g,) = parse_formations(load_scenario(ROOT / "scenarios" / "formation_demo.toml", overrides=ov))
-    assert g.params.ground_speed_tau_s == 0.0 and g.params.decision_filter_s == 0.0
+    assert g.params.ground_speed_tau_s == tau and g.params.decision_filter_s == filt
+    assert g.params.k1_per_s == (MOVING_AIR_K1_PER_S if filt > 0.0 else FormationParams().k1_per_s)
     assert MOVING_AIR_GROUND_SPEED_TAU_S > 0.0 and MOVING_AIR_DECISION_FILTER_S > 0.0
 
 
@@ -73,17 +86,103 @@ def test_capture_survives_a_gust_swing_with_the_filter_and_not_without():
     assert _capture_after_swing(8.0) is True
 
 
-def test_airspeed_command_adds_the_low_passed_wind_along_track():
+def _guide(params: FormationParams):
+    from uavsim.formation.wingmen import InducedRoutes
+
+    return InducedRoutes(params, [1, 2, 3], {})
+
+
+def test_airspeed_command_is_the_wind_triangle_of_the_low_passed_wind_estimate():
+    g = _guide(FormationParams(v_min_mps=28.0, v_max_mps=60.0, ground_speed_tau_s=2.0))
+    # 10 m/s tailwind: flying east at 40 m/s airspeed, 50 m/s over the ground.
+    tail = UAVState(vel_enu_mps=np.array([50.0, 0.0, 0.0]), airspeed_mps=40.0, groundspeed_mps=50.0)
+    assert g._update_wind(2, tail, 0.05) == pytest.approx((10.0, 0.0))
+    # A ground speed of 45 m/s east asks for 35 m/s airspeed.
+    assert g.airspeed_command(2, tail, 45.0) == pytest.approx(35.0)
+    # A one-tick gust of +5 m/s ground speed moves the estimate by only dt / (tau + dt) of it.
+    gust = dataclasses.replace(tail, vel_enu_mps=np.array([55.0, 0.0, 0.0]), groundspeed_mps=55.0)
+    g._update_wind(2, gust, 0.05)
+    assert g.airspeed_command(2, tail, 45.0) == pytest.approx(35.0 - 5.0 * 0.05 / 2.05)
+    # Saturated to the envelope (an airspeed).
+    assert g.airspeed_command(2, tail, 30.0) == 28.0
+    # No estimate yet: the speed itself (saturated).
+    assert g.airspeed_command(3, tail, 45.0) == 45.0
+
+
+def test_airspeed_command_in_a_cross_wind_adds_the_crab():
+    g = _guide(FormationParams(v_min_mps=28.0, v_max_mps=60.0, ground_speed_tau_s=2.0))
+    # Wind 10 m/s to the east; the wingman tracks north at 40 m/s over the ground, crabbed
+    # into the wind: air velocity (-10, 40), airspeed sqrt(1700), heading atan2(40, -10).
+    va = float(np.hypot(10.0, 40.0))
+    st = UAVState(
+        vel_enu_mps=np.array([0.0, 40.0, 0.0]),
+        airspeed_mps=va,
+        groundspeed_mps=40.0,
+        yaw_rad=float(np.arctan2(40.0, -10.0)),
+        course_rad=float(np.pi / 2),
+    )
+    assert g._update_wind(2, st, 0.05) == pytest.approx((10.0, 0.0))
+    assert g.airspeed_command(2, st, 40.0) == pytest.approx(va)
+    # 30 m/s over the ground across the same wind: sqrt(30^2 + 10^2).
+    assert g.airspeed_command(2, st, 30.0) == pytest.approx(float(np.hypot(30.0, 10.0)))
+
+
+def test_turn_rate_is_the_course_rate_in_moving_air_and_the_bank_rate_in_still_air():
+    from uavsim.formation.preview import leader_turn_rate
+
+    # Heading east into a 10 m/s headwind, 42 m/s airspeed, 32 m/s over the ground, 20 deg bank.
+    st = UAVState(
+        vel_enu_mps=np.array([32.0, 0.0, 0.0]),
+        airspeed_mps=42.0,
+        groundspeed_mps=32.0,
+        roll_rad=float(np.radians(20.0)),
+    )
+    psi_dot = leader_turn_rate(st)
+    assert _guide(FormationParams()).turn_rate(st) == psi_dot
+    # The ground velocity V_a e_psi + w turns at psi_dot V_a / V_g with the heading aligned.
+    assert _guide(FormationParams(ground_speed_tau_s=2.0)).turn_rate(st) == pytest.approx(
+        psi_dot * 42.0 / 32.0
+    )
+
+
+def test_decision_filter_restarts_on_new_slots():
     from uavsim.formation.controller import FormationController
 
     ctl = FormationController.__new__(FormationController)
-    ctl._air_minus_ground = {}
-    ctl.fs = _fs(FormationParams(v_min_mps=28.0, v_max_mps=60.0))
-    tail = UAVState(airspeed_mps=40.0, groundspeed_mps=50.0)  # 10 m/s tailwind
-    # First call: the measured difference as it is; a ground speed of 45 asks for 35 airspeed.
-    assert ctl._airspeed_command(2, tail, 45.0, 2.0, 0.05) == pytest.approx(35.0)
-    # A one-tick gust of +5 m/s ground speed moves the command by only dt / (tau + dt) of it.
-    gust = dataclasses.replace(tail, groundspeed_mps=55.0)
-    assert ctl._airspeed_command(2, gust, 45.0, 2.0, 0.05) == pytest.approx(35.0 - 5.0 * 0.05 / 2.05)
-    # Saturated to the envelope (an airspeed).
-    assert ctl._airspeed_command(3, tail, 30.0, 2.0, 0.05) == 28.0
+    ctl.fs = _fs(FormationParams(decision_filter_s=8.0))
+    ctl.fs.slots.update({1: Slot(0, 0, 0), 2: Slot(80, 0, 0), 3: Slot(-80, 0, 0)})
+    ctl._err_f, ctl._err_slots, ctl._err_leader = {}, {}, -1
+    for _ in range(200):
+        ctl._decision_errors([2, 3], [1.0, 1.0], 0.05)
+    # A step to 100 m on the same slots is low-passed: 0.05 / 8.05 of it in one tick.
+    f = ctl._decision_errors([2, 3], [100.0, 1.0], 0.05)
+    assert f[0] == pytest.approx(1.0 + 99.0 * 0.05 / 8.05)
+    # The same step because the slots moved (a re-slotting) is seen as it is.
+    ctl.fs.slots[2] = Slot(160, 0, 0)
+    f = ctl._decision_errors([2, 3], [100.0, 1.0], 0.05)
+    assert f.tolist() == [100.0, 1.0]
+
+
+class _NearGuide:
+    def mode(self, uid: int) -> str:
+        return "near"
+
+
+def _yields(params: FormationParams, gap_m: float) -> bool:
+    from uavsim.formation.deconflict import RightOfWay
+
+    fs = _fs(params)
+    ids = [1, 2, 3]
+    pos = np.array([[0.0, 0.0, 1000.0], [0.0, -gap_m, 1000.0], [0.0, 500.0, 1000.0]])
+    vel = np.array([40.0, 0.0, 0.0])
+    states = {m: UAVState(pos_enu_m=pos[i], vel_enu_mps=vel) for i, m in enumerate(ids)}
+    routes = {2: _route(1000.0), 3: _route(1000.0)}
+    RightOfWay(params, 48.0, 30.0).apply(fs, _NearGuide(), ids, pos, states, routes, {2: 5.0, 3: 0.0}, 0.0)
+    return routes[2].h_cmd_m != 1000.0
+
+
+def test_formed_pairs_yield_only_near_the_threshold_in_moving_air():
+    still, moving = FormationParams(), FormationParams(decision_filter_s=8.0)
+    # 40 m apart: inside the 48 m radius, outside 30 + 0.3 (48 - 30) = 35.4 m.
+    assert _yields(still, 40.0) and not _yields(moving, 40.0)
+    assert _yields(still, 34.0) and _yields(moving, 34.0)

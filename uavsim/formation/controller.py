@@ -208,9 +208,9 @@ class FormationController:
         )
         self.assembly: AssemblyPhase = assembly or OrbitAssembly(autopilots, hand_over, next_waypoint)
         self._last_turn_t = -math.inf
-        # Per wingman: low-passed airspeed minus ground speed [m/s] (ground_speed_tau_s).
-        self._air_minus_ground: dict[int, float] = {}
         self._err_f: dict[int, float] = {}  # decision_filter_s
+        self._err_slots: dict[int, Slot] = {}  # the slots _err_f was filtered on
+        self._err_leader = -1
         self.last_routes: dict[int, GuidanceRoute] = {}
         self._apply_gains()
         note = OrbitAssembly.orbit_note(self.fs)
@@ -386,30 +386,13 @@ class FormationController:
         for m in wing:
             r = routes[m]
             self.last_routes[m] = r
-            v_cmd = (
-                r.v_cmd_mps if tau <= 0.0 else self._airspeed_command(m, states[m], r.v_cmd_mps, tau, dt_s)
-            )
+            # Moving air: eq. 10's speed is a ground speed; the guide's wind triangle gives the airspeed.
+            v_cmd = r.v_cmd_mps if tau <= 0.0 else self.guide.airspeed_command(m, states[m], r.v_cmd_mps)
             out[m] = self.autopilots[m].track_line(states[m], r.a_enu_m, r.b_enu_m, r.h_cmd_m, v_cmd, dt_s)
         self._record(t_s, lead, np.array(errs), self._decision_errors(wing, errs, dt_s))
         if self._own_monitor:
             self.monitor.update(t_s, ids, pos)
         return out
-
-    def _airspeed_command(self, m: int, st: UAVState, v_gnd_mps: float, tau_s: float, dt_s: float) -> float:
-        """Airspeed command [m/s] that flies wingman ``m`` at the ground speed ``v_gnd_mps``
-        of its route (eq. 10): plus its airspeed minus ground speed, low-passed over ``tau_s``
-        (the wind along its track and the slow gusts), within the speed envelope.
-
-        An airspeed hold in moving air lets the ground speed follow the gusts; eq. 10's
-        ``k_1 d_L1`` alone then settles a gust of u m/s at u / k_1 of along-track error.
-        """
-        d = st.airspeed_mps - st.groundspeed_mps
-        prev = self._air_minus_ground.get(m)
-        if prev is not None:
-            d = prev + dt_s / (tau_s + dt_s) * (d - prev)
-        self._air_minus_ground[m] = d
-        p = self.fs.params
-        return min(p.v_max_mps, max(p.v_min_mps, v_gnd_mps + d))
 
     def _decision_errors(self, wing: list[int], errs: list[float], dt_s: float) -> np.ndarray | None:
         """Slot errors low-passed over ``decision_filter_s`` [m] for "assembled" and "re-formed"
@@ -417,6 +400,13 @@ class FormationController:
         tau = self.fs.params.decision_filter_s
         if tau <= 0.0:
             return None
+        if self.fs.slots != self._err_slots or self.fs.leader != self._err_leader:
+            # New slots (a shape change, a loss, a new leader): the filter restarts from the
+            # raw errors, or the step in error a re-slotting makes would read as "re-formed"
+            # for the filter's time and the jump itself would count as formed flight.
+            self._err_f = {}
+            self._err_slots = dict(self.fs.slots)
+            self._err_leader = self.fs.leader
         a = dt_s / (tau + dt_s)
         out = []
         for m, e in zip(wing, errs):

@@ -23,6 +23,10 @@ CONFLICT_HORIZON_S = 30.0
 #: Speed below the other aircraft's at which a yielding wingman drops back [m/s].
 DROP_BACK_MPS = 6.0
 
+#: Moving air: two near-mode (formed) members yield vertically only inside the separation
+#: threshold plus this fraction of the gap from it to the avoidance radius.
+FORMED_AVOID_FRACTION = 0.3
+
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -102,7 +106,17 @@ class RightOfWay:
         far = np.array([m != fs.leader and guide.mode(m) == "far" for m in ids])
         d_now: np.ndarray = np.sqrt(np.add.reduce(dp * dp, axis=1))
         d = np.where(far[iu] | far[ju], d, d_now)
-        close = np.flatnonzero(d < r_av)
+        if self._params.decision_filter_s > 0.0:
+            # Moving air: gusts sway formed aircraft about their slots by metres to tens of
+            # metres, and a pair at the nominal spacing swings inside the avoidance radius
+            # for seconds; the vertical yield it would set off (a climb of the radius, the
+            # route frozen along the heading) throws the yielder off its slot into the next
+            # one. Two near-mode aircraft yield only once closer than FORMED_AVOID_FRACTION
+            # of the way from the threshold to the radius.
+            r_formed = self._thr + FORMED_AVOID_FRACTION * (r_av - self._thr)
+            close = np.flatnonzero(d < np.where(far[iu] | far[ju], r_av, r_formed))
+        else:
+            close = np.flatnonzero(d < r_av)
         if close.size == 0:
             return
 

@@ -147,6 +147,88 @@ def desired_speed(
     )
 
 
+def wind_estimate(vel_enu_mps: np.ndarray, airspeed_mps: float, yaw_rad: float) -> tuple[float, float]:
+    """Horizontal wind from the wind triangle: ground velocity minus air velocity, ENU [m/s].
+
+    Parameters
+    ----------
+    vel_enu_mps : ndarray (3,)
+        Ground (inertial) velocity, ENU [m/s] (a navigation estimate: GNSS velocity).
+    airspeed_mps : float
+        True airspeed V_a [m/s] (pitot).
+    yaw_rad : float
+        Heading psi, paper convention (0 = east, CCW +) [rad]: the air velocity's direction
+        (sideslip neglected).
+
+    Returns
+    -------
+    (w_e, w_n) : tuple of float
+        Wind east and north [m/s] (the direction the air moves *to*).
+
+    Notes
+    -----
+    The air velocity's horizontal part is ``sqrt(V_a^2 - v_u^2)`` along the heading, with the
+    vertical ground speed ``v_u`` standing in for the vertical air speed (the vertical wind is
+    small against the climb rates that matter here).
+    """
+    vu = float(vel_enu_mps[2])
+    va_h = math.sqrt(max(airspeed_mps * airspeed_mps - vu * vu, 0.0))
+    return (
+        float(vel_enu_mps[0]) - va_h * math.cos(yaw_rad),
+        float(vel_enu_mps[1]) - va_h * math.sin(yaw_rad),
+    )
+
+
+def airspeed_for_ground_speed(
+    ground_speed_mps: float, course_rad: float, wind_en_mps: tuple[float, float]
+) -> float:
+    """Airspeed that flies ``ground_speed_mps`` along ``course_rad`` in the wind (wind triangle) [m/s].
+
+    Parameters
+    ----------
+    ground_speed_mps : float
+        Wanted ground speed along the course [m/s].
+    course_rad : float
+        Course of the ground velocity, paper convention (0 = east, CCW +) [rad].
+    wind_en_mps : (float, float)
+        Horizontal wind east, north [m/s] (:func:`wind_estimate`).
+
+    Returns
+    -------
+    float
+        ``|v_g (cos chi, sin chi) - w|`` [m/s]: the air velocity's magnitude (the crab angle
+        follows from the course loop).
+    """
+    return math.hypot(
+        ground_speed_mps * math.cos(course_rad) - wind_en_mps[0],
+        ground_speed_mps * math.sin(course_rad) - wind_en_mps[1],
+    )
+
+
+def ground_speed_for_airspeed(
+    airspeed_mps: float, course_rad: float, wind_en_mps: tuple[float, float]
+) -> float:
+    """Ground speed along ``course_rad`` flown at ``airspeed_mps`` in the wind (wind triangle) [m/s].
+
+    ``v_g = w_par + sqrt(V_a^2 - w_perp^2)``, with ``w_par`` / ``w_perp`` the wind along / across
+    the course; the inverse of :func:`airspeed_for_ground_speed` for ``v_g >= w_par``. A cross
+    wind stronger than the airspeed (no course can be held) gives ``w_par``.
+
+    Parameters
+    ----------
+    airspeed_mps : float
+        True airspeed [m/s].
+    course_rad : float
+        Course, paper convention [rad].
+    wind_en_mps : (float, float)
+        Horizontal wind east, north [m/s].
+    """
+    c, s = math.cos(course_rad), math.sin(course_rad)
+    w_par = wind_en_mps[0] * c + wind_en_mps[1] * s
+    w_perp = -wind_en_mps[0] * s + wind_en_mps[1] * c
+    return w_par + math.sqrt(max(airspeed_mps * airspeed_mps - w_perp * w_perp, 0.0))
+
+
 def parallel_route(
     wingman_pos_enu_m: np.ndarray,
     slot_enu_m: np.ndarray,
@@ -378,6 +460,7 @@ class WingmanGuidance:
         dt_s: float,
         transit_dh_m: float = 0.0,
         lead_angle_rad: float = 0.0,
+        speed_band_mps: tuple[float, float] | None = None,
     ) -> GuidanceRoute:
         """Guidance route for this tick.
 
@@ -406,6 +489,10 @@ class WingmanGuidance:
             course loop ``omega_c = k_chi (chi_c - chi)`` lags a rotating line by
             omega / k_chi; leading the line by that angle makes the tracked course turn
             with the slot (a turn-rate feed-forward expressed in the route itself).
+        speed_band_mps : (float, float), optional
+            Ground-speed band eq. 10 is saturated to [m/s]: in moving air the airspeed band
+            ``(v_min_mps, v_max_mps)`` mapped through the wind along the wingman's course
+            (:func:`ground_speed_for_airspeed`). None: the airspeed band itself (still air).
         """
         p = self.params
         d = (float(slot_enu_m[0]) - float(pos_enu_m[0]), float(slot_enu_m[1]) - float(pos_enu_m[1]))
@@ -463,7 +550,8 @@ class WingmanGuidance:
         # to speed up by the leader-heading projection, which assumes alignment).
         ref = ref_heading_rad if (mode == "near" or overrun) else math.atan2(b[1] - a[1], b[0] - a[0])
         v = desired_speed(d_l1, ref_speed_mps, speed_mps, course_rad, ref, p.k1_per_s, p.k2)
-        v = min(p.v_max_mps, max(p.v_min_mps, v))
+        lo, hi = (p.v_min_mps, p.v_max_mps) if speed_band_mps is None else speed_band_mps
+        v = min(hi, max(lo, v))
         return GuidanceRoute(a, b, float(b[2]), v, mode, self.d_k, err)
 
 

@@ -259,6 +259,25 @@ class WingmanGuide(Protocol):
         """
         ...
 
+    def airspeed_command(self, uid: int, state: UAVState, ground_speed_mps: float) -> float:
+        """The airspeed that flies a wingman's route speed (eq. 10) over the ground.
+
+        Parameters
+        ----------
+        uid : int
+            Wingman id.
+        state : UAVState
+            Its state (navigation estimate).
+        ground_speed_mps : float
+            Route speed, a ground speed [m/s].
+
+        Returns
+        -------
+        float
+            True airspeed command within the speed band [m/s].
+        """
+        ...
+
 
 class Joiner(Protocol):
     """The first join in altitude layers (heights of the wingmen's routes)."""

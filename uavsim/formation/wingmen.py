@@ -9,6 +9,7 @@ and each wingman's guidance turns its slot error into a route for ``Autopilot.tr
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,8 +21,11 @@ from uavsim.formation.geometry import (
     GuidanceRoute,
     Slot,
     WingmanGuidance,
+    airspeed_for_ground_speed,
+    ground_speed_for_airspeed,
     slot_positions,
     slot_velocity,
+    wind_estimate,
 )
 from uavsim.formation.group import FormationState
 from uavsim.formation.parts import LinkView
@@ -46,6 +50,16 @@ class InducedRoutes:
         when that goes stale it switches its reference to the nearest neighbour it still
         hears (preferring slots nearer the leader, eq. 9 with the slot offset relative to
         that neighbour) and re-joins on the leader when it hears it again.
+
+    Notes
+    -----
+    Moving air (``params.ground_speed_tau_s`` > 0): each wingman estimates the wind from its
+    own navigation state (ground velocity minus air velocity, :func:`wind_estimate`,
+    low-passed over ``ground_speed_tau_s``); eq. 10's speed is a ground speed saturated to the
+    airspeed band mapped through that wind along its course, and :meth:`airspeed_command`
+    turns it into the airspeed the autopilot holds. The turn feed-forward then uses the
+    rotation rate of the leader's ground track (its course rate), which is what eq. 9's slot
+    frame turns at; in still air it equals the heading rate from the bank.
     """
 
     def __init__(
@@ -67,6 +81,64 @@ class InducedRoutes:
             m: float(getattr(getattr(ap, "gains", None), "k_course_per_s", 0.0) or 0.0)
             for m, ap in autopilots.items()
         }
+        #: Per wingman: low-passed wind estimate (east, north) [m/s] (moving air only).
+        self.wind: dict[int, tuple[float, float]] = {}
+        self._moving_air = params.ground_speed_tau_s > 0.0
+
+    def turn_rate(self, state: UAVState) -> float:
+        """Rotation rate of a reference's slot frame (eq. 9 turns with its course) [rad/s], CCW +.
+
+        Still air: the coordinated-turn heading rate from the bank. Moving air: the course
+        rate ``psi_dot V_a cos(psi - chi) / V_g`` (the ground velocity ``V_a e_psi + w`` turns
+        faster upwind, slower downwind, for a constant wind).
+        """
+        omega = leader_turn_rate(state)
+        if not self._moving_air:
+            return omega
+        return (
+            omega
+            * state.airspeed_mps
+            * math.cos(state.yaw_rad - state.course_rad)
+            / max(state.groundspeed_mps, 1.0)
+        )
+
+    def _update_wind(self, m: int, st: UAVState, dt_s: float) -> tuple[float, float]:
+        """Wingman ``m``'s wind estimate, low-passed over ``ground_speed_tau_s`` [m/s]."""
+        w = wind_estimate(st.vel_enu_mps, st.airspeed_mps, st.yaw_rad)
+        prev = self.wind.get(m)
+        if prev is not None:
+            a = dt_s / (self.params.ground_speed_tau_s + dt_s)
+            w = (prev[0] + a * (w[0] - prev[0]), prev[1] + a * (w[1] - prev[1]))
+        self.wind[m] = w
+        return w
+
+    def airspeed_command(self, uid: int, state: UAVState, ground_speed_mps: float) -> float:
+        """Airspeed that flies wingman ``uid`` at ``ground_speed_mps`` along its course [m/s].
+
+        Parameters
+        ----------
+        uid : int
+            Wingman id.
+        state : UAVState
+            Its navigation state (course).
+        ground_speed_mps : float
+            Route speed (eq. 10, after deconfliction), a ground speed [m/s].
+
+        Returns
+        -------
+        float
+            The wind-triangle airspeed (:func:`airspeed_for_ground_speed`) with the wingman's
+            wind estimate, within ``[v_min_mps, v_max_mps]``; without an estimate yet (still
+            air) the speed itself, saturated.
+        """
+        p = self.params
+        w = self.wind.get(uid)
+        v = (
+            ground_speed_mps
+            if w is None
+            else airspeed_for_ground_speed(ground_speed_mps, state.course_rad, w)
+        )
+        return min(p.v_max_mps, max(p.v_min_mps, v))
 
     def mode(self, uid: int) -> str:
         """Relay mode of wingman ``uid`` (``"far"`` / ``"near"``)."""
@@ -125,7 +197,7 @@ class InducedRoutes:
         lead = states[fs.leader]
         phi_l = lead.course_rad
         v_l = lead.groundspeed_mps
-        omega = leader_turn_rate(lead)
+        omega = self.turn_rate(lead)
         pv = self.params
         omega_v = omega_l = omega
         if pv.turn_feedforward and fs.phase == "route":
@@ -171,6 +243,14 @@ class InducedRoutes:
         lead_angle = 0.0
         if self.params.turn_feedforward and self._k_course[m] > 0.0:
             lead_angle = max(-0.5, min(0.5, omega_l / self._k_course[m]))
+        band = None
+        if self._moving_air:
+            w = self._update_wind(m, st, dt_s)
+            p = self.params
+            band = (
+                ground_speed_for_airspeed(p.v_min_mps, st.course_rad, w),
+                ground_speed_for_airspeed(p.v_max_mps, st.course_rad, w),
+            )
         route = self.guidance[m].update(
             st.pos_enu_m,
             st.groundspeed_mps,
@@ -181,6 +261,7 @@ class InducedRoutes:
             dt_s,
             transit_dh_m=self.transit_dh[m],
             lead_angle_rad=lead_angle,
+            speed_band_mps=band,
         )
         fs.log.switches[m] = self.guidance[m].relay.switches
         return route
@@ -245,7 +326,7 @@ class InducedRoutes:
                 sm, sr = fs.slots[m], fs.slots.get(ref, Slot(0.0, 0.0, 0.0))
                 rel = Slot(sm.d_w_m - sr.d_w_m, sm.d_f_m - sr.d_f_m, sm.d_h_m - sr.d_h_m)
             phi, v = est.course_rad, est.groundspeed_mps
-            omega = leader_turn_rate(est)
+            omega = self.turn_rate(est)
             omega_v = omega_l = omega
             if pv.turn_feedforward and fs.phase == "route" and ref == fs.leader:
                 prev = turn_rate_preview(fs.tracker, est, pv.speed_preview_s)

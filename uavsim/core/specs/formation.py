@@ -45,7 +45,13 @@ class GuidanceSection:
         metadata={"unit": "1/s", **_POSITIVE, "max": 100.0, "doc": "d_k ramp rate while forming."},
     )
     k1_per_s: float = field(
-        default=0.08, metadata={"unit": "1/s", "min": 0.0, "max": 100.0, "doc": "Speed gain of eq. 10."}
+        default=0.08,
+        metadata={
+            "unit": "1/s",
+            "min": 0.0,
+            "max": 100.0,
+            "doc": "Speed gain of eq. 10 (default 0.15 when [environment] has wind, turbulence or gusts).",
+        },
     )
     k2: float = field(default=0.8, metadata={"min": 0.0, "max": 100.0, "doc": "Speed gain of eq. 10."})
     k_h: float = field(
@@ -87,10 +93,10 @@ class GuidanceSection:
             "unit": "s",
             "min": 0.0,
             "max": 60.0,
-            "doc": "Eq. 10's speed as a ground speed: low-pass of the wingman's airspeed minus "
-            "ground speed added to its airspeed command (0: commanded as airspeed). Opt-in for "
-            "turbulence (2 s suggested): light turbulence then assembles, but with separation "
-            "events; see README.",
+            "doc": "Eq. 10's speed as a ground speed, turned into an airspeed by the wind triangle "
+            "with the wingman's own wind estimate (ground minus air velocity, low-passed over this "
+            "time). 0: commanded as an airspeed (the paper). Default: 2 when [environment] has "
+            "wind, turbulence or gusts, else 0.",
         },
     )
     decision_filter_s: float = field(
@@ -100,7 +106,7 @@ class GuidanceSection:
             "min": 0.0,
             "max": 120.0,
             "doc": "Low-pass of the slot errors that decide capture, assembled and re-formed "
-            "(0: raw). Opt-in for turbulence (8 s suggested, with ground_speed_tau_s).",
+            "(0: raw). Default: 8 when [environment] has wind, turbulence or gusts, else 0.",
         },
     )
 
