@@ -186,3 +186,57 @@ def test_formed_pairs_yield_only_near_the_threshold_in_moving_air():
     # 40 m apart: inside the 48 m radius, outside 30 + 0.3 (48 - 30) = 35.4 m.
     assert _yields(still, 40.0) and not _yields(moving, 40.0)
     assert _yields(still, 34.0) and _yields(moving, 34.0)
+
+
+def _captured_descent_h(filter_s: float) -> float:
+    """Height command of a captured wingman 40 m above its slot, 35 m sideways from another
+    captured one at its slot height (slots 35 m apart: capture radius 2.5 m)."""
+    fs = _fs(FormationParams())
+    fs.slots.update({1: Slot(0, 0, 0), 2: Slot(35, 0, 0), 3: Slot(70, 0, 0)})
+    slot_world = np.array([[0.0, -35.0, 1000.0], [0.0, -70.0, 1000.0]])
+    j = LayeredJoin(30.0, enabled=True, filter_s=filter_s)
+    states = {
+        1: UAVState(pos_enu_m=np.array([0.0, 0.0, 1000.0])),
+        2: UAVState(pos_enu_m=np.array([0.0, -35.0, 1000.0])),
+        3: UAVState(pos_enu_m=np.array([0.0, -70.0, 1040.0])),
+    }
+    j.on_relayout(fs, states)
+    j.side = {2: 1.0, 3: 1.0}
+    routes = {2: _route(1000.0), 3: _route(1000.0)}
+    if filter_s > 0.0:
+        j.apply(fs, [2, 3], states, routes, slot_world, dt_s=0.05)
+    else:
+        j.apply(fs, [2, 3], states, routes, slot_world)
+    assert j._captured[2] and j._captured[3]
+    return routes[3].h_cmd_m
+
+
+def test_captured_pair_too_close_sideways_does_not_close_in_height_in_moving_air():
+    assert _captured_descent_h(0.0) == pytest.approx(1000.0)  # still air: onto its slot at once
+    assert _captured_descent_h(8.0) == pytest.approx(1040.0)  # moving air: holds its height
+
+
+def _yield_route(params: FormationParams) -> GuidanceRoute:
+    from uavsim.formation.deconflict import RightOfWay
+
+    fs = _fs(params)
+    ids = [1, 2, 3]
+    pos = np.array([[0.0, 0.0, 1000.0], [0.0, -33.0, 1000.0], [0.0, 500.0, 1000.0]])
+    states = {
+        m: UAVState(pos_enu_m=pos[i], vel_enu_mps=np.array([40.0, 0.0, 0.0])) for i, m in enumerate(ids)
+    }
+    routes = {2: _route(1000.0), 3: _route(1000.0)}
+    RightOfWay(params, 48.0, 30.0).apply(fs, _NearGuide(), ids, pos, states, routes, {2: 5.0, 3: 0.0}, 0.0)
+    return routes[2]
+
+
+def test_near_mode_yielder_keeps_its_route_sideways_in_moving_air():
+    still = _yield_route(FormationParams())
+    moving = _yield_route(FormationParams(decision_filter_s=8.0))
+    # Both yield in height (the leader's height plus the 48 m radius, on its side: equal -> up).
+    assert still.h_cmd_m == moving.h_cmd_m == pytest.approx(1048.0)
+    # Still air freezes the route along the heading through the yielder; moving air keeps it.
+    assert still.a_enu_m[:2].tolist() == [0.0, -33.0]
+    assert moving.a_enu_m[:2].tolist() == [0.0, 0.0] and moving.b_enu_m[:2].tolist() == [100.0, 0.0]
+    # Both drop back DROP_BACK_MPS (6 m/s) below the other's 40 m/s.
+    assert still.v_cmd_mps == moving.v_cmd_mps == pytest.approx(34.0)

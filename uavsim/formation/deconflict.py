@@ -146,7 +146,18 @@ class RightOfWay:
             r.h_cmd_m = h_o + side * r_av
             r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], r.h_cmd_m])
             r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], r.h_cmd_m])
-            if abs(zy - zo) < 0.5 * r_av:
+            # Moving air: a near-mode yielder keeps its induced route sideways (it leads back to
+            # its slot, clear of the others'; frozen along the heading in a turn it drifts
+            # across the next slot) and only changes height and speed.
+            keep = self._params.decision_filter_s > 0.0 and guide.mode(y) == "near"
+            if abs(zy - zo) < 0.5 * r_av and keep:
+                rel = states[o].pos_enu_m[:2] - states[y].pos_enu_m[:2]
+                v_o = states[o].vel_enu_mps[:2]
+                if float(rel @ v_o) > -0.5 * r_av * float(np.hypot(*v_o)):
+                    r.v_cmd_mps = min(
+                        r.v_cmd_mps, max(self._params.v_min_mps, float(np.hypot(*v_o)) - DROP_BACK_MPS)
+                    )
+            elif abs(zy - zo) < 0.5 * r_av:
                 # No height gap yet: stop closing sideways (a route through itself along the
                 # formation's heading) and drop back behind the other unless well ahead.
                 px, py = float(states[y].pos_enu_m[0]), float(states[y].pos_enu_m[1])

@@ -23,6 +23,9 @@ from uavsim.formation.group import FormationState
 #: Layered join: height constraints bind aircraft at most this far apart horizontally
 #: (about twice the top speed for the time a layer gap takes to open at the join climb) [m].
 LAYER_RADIUS_M = 1500.0
+#: Moving air: two captured aircraft pass each other in height freely only when at least
+#: this many separation thresholds apart horizontally.
+CAPTURED_CLEAR = 1.3
 
 
 class LayeredJoin:
@@ -189,8 +192,18 @@ class LayeredJoin:
             xy = np.array([states[m].pos_enu_m[:2] for m in mem])
             dxy = xy[:, None, :] - xy[None, :, :]
             # Python lists: the pair loop below indexes them n^2 times (numpy scalars cost more).
-            near = (np.einsum("ijk,ijk->ij", dxy, dxy) < LAYER_RADIUS_M**2).tolist()
+            d2 = np.einsum("ijk,ijk->ij", dxy, dxy)
+            near = (d2 < LAYER_RADIUS_M**2).tolist()
             cap_ = [self._captured[m] for m in mem]
+            if self.filter_s > 0.0:
+                # Moving air: capture is sticky out to twice the capture radius, so two
+                # captured aircraft are no longer sure to be the threshold apart sideways; of a
+                # pair closer than CAPTURED_CLEAR times the threshold horizontally neither
+                # closes on the other in height (the one descending onto its slot waits until
+                # the gust sway is over), and neither is pushed away.
+                clear = (d2 >= (CAPTURED_CLEAR * self._thr) ** 2).tolist()
+            else:
+                clear = None
             # t: the compact stack (a layer beyond the inward aircraft's commands; captured
             # aircraft with no uncaptured one inward of them go to their slot height).
             t: dict[int, float] = {}
@@ -213,10 +226,16 @@ class LayeredJoin:
                 hi = math.inf
                 near_a, cap_a = near[a], cap_[a]
                 for b in range(n_m):
-                    if b == a or not near_a[b] or (cap_a and cap_[b]):
+                    if b == a or not near_a[b] or (cap_a and cap_[b] and (clear is None or clear[a][b])):
                         continue
                     k = mem[b]
-                    if b < a:
+                    if cap_a and cap_[b]:
+                        # Captured, not clear (moving air): no closing in height, no push apart.
+                        if b < a:
+                            lo = max(lo, min(u[k] + layer, u[m]))
+                        else:
+                            hi = min(hi, max(u[k] - layer, u[m]))
+                    elif b < a:
                         lo = max(lo, u[k] + layer)
                     else:
                         hi = min(hi, u[k] - layer)
