@@ -45,9 +45,10 @@ def _check_coordination(s: dict) -> None:
 
 
 @pytest.mark.xfail(
-    reason="formation_demo never assembles in light turbulence even with ideal sensors and no "
-    "datalink (assembly_time_s None after 300 s, measured 2026-12-20): an environment/formation "
-    "defect outside the link; remove this mark once formation_demo assembles in turbulence",
+    reason="measured 2026-12-22 (branch formwind, moving-air formation guidance): assembles in "
+    "427 s, but the true slot RMS straight is 9.1 m (> 8; 8.6 m on the estimates), 6 separation "
+    "events, true min separation 17.6 m; the turbulence is one uncorrelated stream per aircraft "
+    "(README), which the link's 0.2 s latency and the tactical estimates add to",
     strict=False,
 )
 def test_formation_demo_degraded(monkeypatch):

@@ -222,6 +222,11 @@ def ground_speed_for_airspeed(
         Course, paper convention [rad].
     wind_en_mps : (float, float)
         Horizontal wind east, north [m/s].
+
+    Returns
+    -------
+    float
+        Ground speed along the course [m/s].
     """
     c, s = math.cos(course_rad), math.sin(course_rad)
     w_par = wind_en_mps[0] * c + wind_en_mps[1] * s

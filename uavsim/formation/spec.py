@@ -89,6 +89,11 @@ def moving_air(sc: Scenario) -> bool:
     ----------
     sc : Scenario
         A loaded scenario.
+
+    Returns
+    -------
+    bool
+        Whether its formation groups get the moving-air guidance defaults.
     """
     env = sc.section("environment")
     if env is None:

@@ -91,6 +91,16 @@ class InducedRoutes:
         Still air: the coordinated-turn heading rate from the bank. Moving air: the course
         rate ``psi_dot V_a cos(psi - chi) / V_g`` (the ground velocity ``V_a e_psi + w`` turns
         faster upwind, slower downwind, for a constant wind).
+
+        Parameters
+        ----------
+        state : UAVState
+            The reference's state (bank, airspeed, heading, course, ground speed).
+
+        Returns
+        -------
+        float
+            Turn rate of its course, paper convention (CCW +) [rad/s].
         """
         omega = leader_turn_rate(state)
         if not self._moving_air:
