@@ -23,6 +23,10 @@ CONFLICT_HORIZON_S = 30.0
 #: Speed below the other aircraft's at which a yielding wingman drops back [m/s].
 DROP_BACK_MPS = 6.0
 
+#: Moving air: two near-mode (formed) members yield vertically only inside the separation
+#: threshold plus this fraction of the gap from it to the avoidance radius.
+FORMED_AVOID_FRACTION = 0.3
+
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
@@ -102,7 +106,17 @@ class RightOfWay:
         far = np.array([m != fs.leader and guide.mode(m) == "far" for m in ids])
         d_now: np.ndarray = np.sqrt(np.add.reduce(dp * dp, axis=1))
         d = np.where(far[iu] | far[ju], d, d_now)
-        close = np.flatnonzero(d < r_av)
+        if self._params.decision_filter_s > 0.0:
+            # Moving air: gusts sway formed aircraft about their slots by metres to tens of
+            # metres, and a pair at the nominal spacing swings inside the avoidance radius
+            # for seconds; the vertical yield it would set off (a climb of the radius, the
+            # route frozen along the heading) throws the yielder off its slot into the next
+            # one. Two near-mode aircraft yield only once closer than FORMED_AVOID_FRACTION
+            # of the way from the threshold to the radius.
+            r_formed = self._thr + FORMED_AVOID_FRACTION * (r_av - self._thr)
+            close = np.flatnonzero(d < np.where(far[iu] | far[ju], r_av, r_formed))
+        else:
+            close = np.flatnonzero(d < r_av)
         if close.size == 0:
             return
 
@@ -132,7 +146,18 @@ class RightOfWay:
             r.h_cmd_m = h_o + side * r_av
             r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], r.h_cmd_m])
             r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], r.h_cmd_m])
-            if abs(zy - zo) < 0.5 * r_av:
+            # Moving air: a near-mode yielder keeps its induced route sideways (it leads back to
+            # its slot, clear of the others'; frozen along the heading in a turn it drifts
+            # across the next slot) and only changes height and speed.
+            keep = self._params.decision_filter_s > 0.0 and guide.mode(y) == "near"
+            if abs(zy - zo) < 0.5 * r_av and keep:
+                rel = states[o].pos_enu_m[:2] - states[y].pos_enu_m[:2]
+                v_o = states[o].vel_enu_mps[:2]
+                if float(rel @ v_o) > -0.5 * r_av * float(np.hypot(*v_o)):
+                    r.v_cmd_mps = min(
+                        r.v_cmd_mps, max(self._params.v_min_mps, float(np.hypot(*v_o)) - DROP_BACK_MPS)
+                    )
+            elif abs(zy - zo) < 0.5 * r_av:
                 # No height gap yet: stop closing sideways (a route through itself along the
                 # formation's heading) and drop back behind the other unless well ahead.
                 px, py = float(states[y].pos_enu_m[0]), float(states[y].pos_enu_m[1])
