@@ -579,56 +579,11 @@ class ThreatField:
         """
         a = np.asarray(p0, dtype=float).reshape(-1, 3)
         b = np.asarray(p1, dtype=float).reshape(-1, 3)
-        hit = np.zeros(a.shape[0], dtype=bool)
-        if not self.no_fly:
-            return hit
-        if a.shape[0] == 0:
-            return hit
-        d = b - a
-        lo_xy = np.minimum(a[:, :2], b[:, :2])
-        hi_xy = np.maximum(a[:, :2], b[:, :2])
-        z_lo = np.minimum(a[:, 2], b[:, 2])
-        z_hi = np.maximum(a[:, 2], b[:, 2])
-        # zones whose box misses the box of all the segments are skipped before any per-segment test
-        gx0, gy0 = float(lo_xy[:, 0].min()), float(lo_xy[:, 1].min())
-        gx1, gy1 = float(hi_xy[:, 0].max()), float(hi_xy[:, 1].max())
-        gz0, gz1 = float(z_lo.min()), float(z_hi.max())
-        for (_poly, z0, z1), (bx0, bx1, by0, by1), e in zip(
-            self._cache["nfz"], self._cache["nfz_box"], self._cache["nfz_edges"]
-        ):
-            if gx0 > bx1 or gx1 < bx0 or gy0 > by1 or gy1 < by0 or gz0 > z1 or gz1 < z0:
-                continue
-            # cheap bounding-box rejection before the exact test
-            near = (lo_xy[:, 0] <= bx1) & (hi_xy[:, 0] >= bx0) & (lo_xy[:, 1] <= by1) & (hi_xy[:, 1] >= by0)
-            near &= (z_lo <= z1) & (z_hi >= z0)
-            if not near.any():
-                continue
-            if z0 <= gz0 and gz1 <= z1:
-                # every segment lies inside the altitude band: the clip below would give
-                # t in [0, 1] exactly (rounding is monotone), so skip it
-                idx = near.nonzero()[0]
-                q0 = a[idx, :2]
-                q1 = q0 + d[idx, :2]
-                ends_in = _pip(np.concatenate([q0, q1]), e)
-                hit[idx] |= ends_in[: idx.size] | ends_in[idx.size :] | _segments_cross_polygon(q0, q1, e)
-                continue
-            dz = d[:, 2]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ta = np.where(dz != 0.0, (z0 - a[:, 2]) / dz, -np.inf)
-                tb = np.where(dz != 0.0, (z1 - a[:, 2]) / dz, np.inf)
-            flat_in = (dz == 0.0) & (a[:, 2] >= z0) & (a[:, 2] <= z1)
-            lo = np.where(dz == 0.0, 0.0, np.maximum(0.0, np.minimum(ta, tb)))
-            hi = np.where(dz == 0.0, 1.0, np.minimum(1.0, np.maximum(ta, tb)))
-            ok = near & np.where(dz == 0.0, flat_in, lo <= hi)
-            if not np.any(ok):
-                continue
-            idx = np.nonzero(ok)[0]
-            q0 = a[idx, :2] + lo[idx, None] * d[idx, :2]
-            q1 = a[idx, :2] + hi[idx, None] * d[idx, :2]
-            ends_in = _pip(np.concatenate([q0, q1]), e)
-            h = ends_in[: idx.size] | ends_in[idx.size :] | _segments_cross_polygon(q0, q1, e)
-            hit[idx] |= h
-        return hit
+        if not self.no_fly or a.shape[0] == 0:
+            return np.zeros(a.shape[0], dtype=bool)
+        return _segments_hit_prisms(
+            a, b, self._cache["nfz"], self._cache["nfz_box"], self._cache["nfz_edges"]
+        )
 
     # ----------------------------------------------------------------- integrals
     def segment_costs(
@@ -721,3 +676,52 @@ class ThreatField:
         return PathCost(
             float(length.sum()), float(high.sum()), float(expo.sum()), bool(hits.any()), length, high, expo
         )
+
+
+def _segments_hit_prisms(a: np.ndarray, b: np.ndarray, zones, boxes, edges) -> np.ndarray:
+    """:meth:`ThreatField.segments_hit_no_fly` for segments ``a`` -> ``b`` (S, 3) ENU [m] and
+    the no-fly prisms' (polygon, z0, z1), xy boxes and polygon edges."""
+    hit = np.zeros(a.shape[0], dtype=bool)
+    d = b - a
+    lo_xy = np.minimum(a[:, :2], b[:, :2])
+    hi_xy = np.maximum(a[:, :2], b[:, :2])
+    z_lo = np.minimum(a[:, 2], b[:, 2])
+    z_hi = np.maximum(a[:, 2], b[:, 2])
+    # zones whose box misses the box of all the segments are skipped before any per-segment test
+    gx0, gy0 = float(lo_xy[:, 0].min()), float(lo_xy[:, 1].min())
+    gx1, gy1 = float(hi_xy[:, 0].max()), float(hi_xy[:, 1].max())
+    gz0, gz1 = float(z_lo.min()), float(z_hi.max())
+    for (_poly, z0, z1), (bx0, bx1, by0, by1), e in zip(zones, boxes, edges):
+        if gx0 > bx1 or gx1 < bx0 or gy0 > by1 or gy1 < by0 or gz0 > z1 or gz1 < z0:
+            continue
+        # cheap bounding-box rejection before the exact test
+        near = (lo_xy[:, 0] <= bx1) & (hi_xy[:, 0] >= bx0) & (lo_xy[:, 1] <= by1) & (hi_xy[:, 1] >= by0)
+        near &= (z_lo <= z1) & (z_hi >= z0)
+        if not near.any():
+            continue
+        if z0 <= gz0 and gz1 <= z1:
+            # every segment lies inside the altitude band: the clip below would give
+            # t in [0, 1] exactly (rounding is monotone), so skip it
+            idx = near.nonzero()[0]
+            q0 = a[idx, :2]
+            q1 = q0 + d[idx, :2]
+            ends_in = _pip(np.concatenate([q0, q1]), e)
+            hit[idx] |= ends_in[: idx.size] | ends_in[idx.size :] | _segments_cross_polygon(q0, q1, e)
+            continue
+        dz = d[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta = np.where(dz != 0.0, (z0 - a[:, 2]) / dz, -np.inf)
+            tb = np.where(dz != 0.0, (z1 - a[:, 2]) / dz, np.inf)
+        flat_in = (dz == 0.0) & (a[:, 2] >= z0) & (a[:, 2] <= z1)
+        lo = np.where(dz == 0.0, 0.0, np.maximum(0.0, np.minimum(ta, tb)))
+        hi = np.where(dz == 0.0, 1.0, np.minimum(1.0, np.maximum(ta, tb)))
+        ok = near & np.where(dz == 0.0, flat_in, lo <= hi)
+        if not np.any(ok):
+            continue
+        idx = np.nonzero(ok)[0]
+        q0 = a[idx, :2] + lo[idx, None] * d[idx, :2]
+        q1 = a[idx, :2] + hi[idx, None] * d[idx, :2]
+        ends_in = _pip(np.concatenate([q0, q1]), e)
+        h = ends_in[: idx.size] | ends_in[idx.size :] | _segments_cross_polygon(q0, q1, e)
+        hit[idx] |= h
+    return hit
