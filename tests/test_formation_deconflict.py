@@ -79,3 +79,28 @@ def test_hold_back_slows_the_one_behind():
     assert routes[2].v_cmd_mps == pytest.approx(max(PARAMS.v_min_mps, 40.0 - DROP_BACK_MPS))
     assert routes[3].v_cmd_mps == 45.0 and routes[3].h_cmd_m == 1010.0
     assert math.isfinite(routes[2].h_cmd_m) and routes[2].h_cmd_m == 1000.0
+
+
+def test_hold_back_keeps_a_held_pair_until_it_stops_closing():
+    row = RightOfWay(PARAMS, 48.0, 30.0)
+    guide = Guide({2: "far", 3: "far"})
+    held_v = max(PARAMS.v_min_mps, 40.0 - DROP_BACK_MPS)
+
+    def tick(p3, v3):
+        fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], p3, v3)
+        row.apply(fs, guide, ids, pos, st, routes, {}, 0.0, vertical=False)
+        return routes[2].v_cmd_mps
+
+    # Tick 1: closing 5 m/s from 100 m on one track -> predicted conflict, 2 held back.
+    assert tick([100, 0, 1010], [40, 0, 0]) == pytest.approx(held_v)
+    # Tick 2: 3 now 60 m to the side: closest approach (20 s) 60.8 m > 48 m, no conflict
+    # predicted, but the pair still closes (dp . dv = -500 m^2/s): 2 stays held.
+    assert math.hypot(60.0, 10.0) > 48.0
+    assert tick([100, 60, 1010], [40, 0, 0]) == pytest.approx(held_v)
+    # A fresh RightOfWay (no hold yet) leaves the same geometry alone.
+    fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], [100, 60, 1010], [40, 0, 0])
+    RightOfWay(PARAMS, 48.0, 30.0).apply(fs, guide, ids, pos, st, routes, {}, 0.0, vertical=False)
+    assert routes[2].v_cmd_mps == 45.0
+    # Tick 3: 3 now faster than 2 -> diverging: released.
+    assert tick([100, 60, 1010], [50, 0, 0]) == 45.0
+    assert tick([100, 60, 1010], [40, 0, 0]) == 45.0  # and not re-held without a new conflict

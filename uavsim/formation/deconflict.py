@@ -3,7 +3,8 @@
 A pair predicted (straight-line closest approach within :data:`CONFLICT_HORIZON_S`) to
 come inside the avoidance radius resolves it: the less formed member yields, vertically
 (:meth:`RightOfWay.apply`) or, during the layered join whose layers own the heights, by
-speed only (:meth:`RightOfWay.hold_back`).
+speed only (:meth:`RightOfWay.hold_back`), holding a pair from its first predicted conflict
+until it stops closing.
 """
 
 from __future__ import annotations
@@ -52,6 +53,8 @@ class RightOfWay:
         self._params = params
         self.avoid_m = avoid_m
         self._thr = separation_m
+        # Pairs the speed backstop holds (ids, smaller first); see hold_back.
+        self._held: set[tuple[int, int]] = set()
 
     def apply(
         self,
@@ -103,6 +106,10 @@ class RightOfWay:
         d_now: np.ndarray = np.sqrt(np.add.reduce(dp * dp, axis=1))
         d = np.where(far[iu] | far[ju], d, d_now)
         close = np.flatnonzero(d < r_av)
+        if not vertical:
+            close = self._latch(ids, iu, ju, dp, dv, close)
+        elif self._held:
+            self._held = set()  # the layered join is over: its speed holds with it
         if close.size == 0:
             return
 
@@ -147,6 +154,44 @@ class RightOfWay:
                     )
             fs.log.avoidances += 1
 
+    def _latch(
+        self,
+        ids: list[int],
+        iu: np.ndarray,
+        ju: np.ndarray,
+        dp: np.ndarray,
+        dv: np.ndarray,
+        close: np.ndarray,
+    ) -> np.ndarray:
+        """The speed backstop's pairs: this tick's predicted conflicts plus the held ones still closing.
+
+        The straight-line prediction of a pair with a member turning onto its slot flickers
+        in and out of the radius as the turn bends the path; a yielder let go for a few
+        seconds speeds up again and, able to shed only a metre or two per second each
+        second, cannot stop closing in time when the prediction comes back. So a pair,
+        once held, stays held until it stops closing (``dp . dv >= 0``).
+        """
+        if self._held:
+            at = {m: k for k, m in enumerate(ids)}
+            extra = []
+            for a, b in sorted(self._held):
+                i, j = at.get(a), at.get(b)
+                if i is None or j is None:
+                    continue
+                i, j = min(i, j), max(i, j)
+                # iu < ju index the upper triangle row by row: pair (i, j), i < j.
+                q = i * len(ids) - i * (i + 1) // 2 + (j - i - 1)
+                if float(dp[q] @ dv[q]) < 0.0:
+                    extra.append(q)
+            if extra:
+                close = np.union1d(close, np.array(extra, dtype=close.dtype))
+        held = set()
+        for q in close:
+            a, b = ids[iu[q]], ids[ju[q]]
+            held.add((a, b) if a < b else (b, a))
+        self._held = held
+        return close
+
     def hold_back(
         self,
         fs: FormationState,
@@ -162,7 +207,8 @@ class RightOfWay:
         Of every predicted conflict between two aircraft less than 1.5 separation
         thresholds apart in height, the wingman behind the other (along the other's
         velocity) flies at most :data:`DROP_BACK_MPS` slower than it, so it does not
-        overtake it before the height gap is open. The leader never slows.
+        overtake it before the height gap is open. A pair stays held from its first predicted
+        conflict until it stops closing (see :meth:`_latch`). The leader never slows.
         """
         for q in close:
             a, b = ids[iu[q]], ids[ju[q]]
