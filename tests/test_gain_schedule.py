@@ -38,8 +38,8 @@ from uavsim.tuning.schedule_io import schedule_xml, with_schedule
 TYPES = ("ew_uav", "strike_uav")
 
 
-# The committed gains files carry the generated schedule but fly the constants by default
-# (``schedule = 0``); these tests switch it on where they fly it.
+# The committed gains files fly the generated schedule by default (``[inner] schedule = 1``);
+# tests that fly the tables still say so, so they keep flying them if the default changes.
 SCHEDULE_ON = {"inner": {"schedule": 1.0}}
 
 
@@ -186,10 +186,28 @@ def test_jsbsim_tables_equal_the_python_schedule(type_name):
     assert ap is not None
 
 
+@pytest.mark.parametrize("type_name", TYPES)
+def test_committed_default_flies_the_schedule(type_name):
+    cfg = load_config(type_name)
+    assert cfg.active_schedule is not None and cfg.active_schedule == cfg.schedule
+    af = Airframe(type_name, TUNING_ORIGIN)  # no override: what every flight gets
+    af.trim(np.array([0.0, 0.0, 500.0]), 0.0, 50.0)
+    af.run(1)
+    inner, guid = cfg.schedule.lookup(af.get_property("sensors/qbar-psf"))
+    assert af.get_property("ap/sched/nz-kp") == pytest.approx(inner["nz-kp"], rel=1e-9)
+    # Far from cruise, so the table value is not the constant (the switch really reads the table).
+    assert abs(inner["nz-kp"] - cfg.inner["nz-kp"]) > 1e-3
+    st = af.state()
+    q = qbar_psf(st.airspeed_mps, (1.0 - 2.25577e-5 * st.alt_msl_m) ** 4.2559)
+    g = Autopilot.for_airframe(af).scheduled_gains(q)
+    assert g.k_alt_per_s == pytest.approx(cfg.schedule.lookup(q)[1]["k_alt_per_s"], rel=1e-12)
+    assert abs(g.k_alt_per_s - cfg.guidance["k_alt_per_s"]) > 1e-3
+
+
 def test_schedule_switch_off_flies_the_constants():
     cfg = load_config("ew_uav")
-    assert cfg.active_schedule is None  # the committed default
-    af = Airframe("ew_uav", TUNING_ORIGIN, gains={"inner": {"schedule": 0.0}})
+    assert cfg.active_schedule is not None  # the committed default flies the schedule ...
+    af = Airframe("ew_uav", TUNING_ORIGIN, gains={"inner": {"schedule": 0.0}})  # ... switched off
     af.trim(np.array([0.0, 0.0, 2000.0]), 0.0, 40.0)
     af.run(1)
     assert af.get_property("ap/sched/nz-kp") == cfg.inner["nz-kp"]

@@ -242,9 +242,13 @@ def test_written_file_keeps_other_tables(tuned):
     for key, value in base["inner"].items():
         if key not in keys["inner"] and key != "schedule":
             assert new["inner"][key] == value
-    # A point design flies its constants: the base file's gain schedule is switched off.
-    assert new["inner"].get("schedule", 0.0) == 0.0
+    # A point design flies its constants: the shipped file's gain schedule (on) is switched
+    # off, the tables kept, and the marker line says so.
+    assert base["inner"]["schedule"] == 1.0 and base.get("schedule") is not None
+    assert new["inner"]["schedule"] == 0.0
     assert new.get("schedule") == base.get("schedule")
+    marker = path.read_text().splitlines()[0]
+    assert marker.startswith("# Tuned by uavsim tune:") and "schedule = 0" in marker and "not flown" in marker
     assert keys["inner"] <= set(new["inner"])
     # [guidance] holds the tuned gains (and what was there), never the [meta] limits.
     assert set(new["guidance"]) == keys["guidance"] | set(base.get("guidance", {}))

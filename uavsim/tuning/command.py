@@ -128,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
         f"set [inner] and the loop gains of [guidance] (GM >= {targets.gm_db:g} dB, "
         f"PM >= {targets.pm_deg:g} deg, overshoot <= {targets.overshoot_pct:g} %)."
     )
+    if cfg.schedule is not None:
+        # write_gains switches a base file's schedule off: say so where the reader looks first.
+        header += " These constants fly ([inner] schedule = 0); the [schedule] tables are kept, not flown."
     try:
         output.parent.mkdir(parents=True, exist_ok=True)
         write_gains(output, base, result, header)

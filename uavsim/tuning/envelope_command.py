@@ -161,8 +161,9 @@ def run_envelope(args: argparse.Namespace) -> int:
         xml_file = gains_file.with_name(f"{gains_file.stem}_schedule.xml")
     command = f"uavsim tune {args.airframe} --envelope" + (" --install" if args.install else "")
     header = (
-        f"`{command}` set [inner], the loop gains of [guidance] (the schedule at cruise, 2000 m) and the "
-        f"[schedule] tables (GM >= {targets.gm_db:g} dB, PM >= {targets.pm_deg:g} deg or disk margin >= 0.4)."
+        f"`{command}` set the [schedule] tables, flown by default ([inner] schedule = 1), and the "
+        "constants of [inner] / [guidance] (the schedule at cruise, 2000 m; flown with schedule = 0) "
+        f"(GM >= {targets.gm_db:g} dB, PM >= {targets.pm_deg:g} deg or disk margin >= 0.4)."
     )
     try:
         gains_file.parent.mkdir(parents=True, exist_ok=True)
