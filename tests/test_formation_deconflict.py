@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uavsim.core.state import UAVState
-from uavsim.formation.deconflict import CONFLICT_HORIZON_S, DROP_BACK_MPS, RightOfWay
+from uavsim.formation.deconflict import CONFLICT_HORIZON_S, DROP_BACK_MPS, RELEASE_FACTOR, RightOfWay
 from uavsim.formation.geometry import FormationParams, GuidanceRoute
 from uavsim.formation.group import FormationState, GroupSpec
 from uavsim.formation.shapes import ShapeSpec
@@ -81,26 +81,28 @@ def test_hold_back_slows_the_one_behind():
     assert math.isfinite(routes[2].h_cmd_m) and routes[2].h_cmd_m == 1000.0
 
 
-def test_hold_back_keeps_a_held_pair_until_it_stops_closing():
+def test_hold_back_keeps_a_held_pair_inside_the_release_band():
     row = RightOfWay(PARAMS, 48.0, 30.0)
     guide = Guide({2: "far", 3: "far"})
     held_v = max(PARAMS.v_min_mps, 40.0 - DROP_BACK_MPS)
 
-    def tick(p3, v3):
+    def tick(p3, v3, rw=row):
         fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], p3, v3)
-        row.apply(fs, guide, ids, pos, st, routes, {}, 0.0, vertical=False)
+        rw.apply(fs, guide, ids, pos, st, routes, {}, 0.0, vertical=False)
         return routes[2].v_cmd_mps
 
     # Tick 1: closing 5 m/s from 100 m on one track -> predicted conflict, 2 held back.
     assert tick([100, 0, 1010], [40, 0, 0]) == pytest.approx(held_v)
-    # Tick 2: 3 now 60 m to the side: closest approach (20 s) 60.8 m > 48 m, no conflict
-    # predicted, but the pair still closes (dp . dv = -500 m^2/s): 2 stays held.
-    assert math.hypot(60.0, 10.0) > 48.0
+    # Tick 2: 3 now 60 m to the side: closest approach (at 20 s) 60.8 m, outside the 48 m
+    # radius but inside the 1.5 x 48 = 72 m release band, and still closing: 2 stays held.
+    assert 48.0 < math.hypot(60.0, 10.0) < RELEASE_FACTOR * 48.0
     assert tick([100, 60, 1010], [40, 0, 0]) == pytest.approx(held_v)
-    # A fresh RightOfWay (no hold yet) leaves the same geometry alone.
-    fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], [100, 60, 1010], [40, 0, 0])
-    RightOfWay(PARAMS, 48.0, 30.0).apply(fs, guide, ids, pos, st, routes, {}, 0.0, vertical=False)
-    assert routes[2].v_cmd_mps == 45.0
-    # Tick 3: 3 now faster than 2 -> diverging: released.
+    # A RightOfWay with no hold yet leaves that geometry alone.
+    assert tick([100, 60, 1010], [40, 0, 0], RightOfWay(PARAMS, 48.0, 30.0)) == 45.0
+    # Still closing, but the miss (80.6 m) is outside the band: released, and not re-held.
+    assert math.hypot(80.0, 10.0) > RELEASE_FACTOR * 48.0
+    assert tick([100, 80, 1010], [40, 0, 0]) == 45.0
+    assert tick([100, 60, 1010], [40, 0, 0]) == 45.0
+    # Held again from a new conflict, then released as soon as the pair diverges.
+    assert tick([100, 0, 1010], [40, 0, 0]) == pytest.approx(held_v)
     assert tick([100, 60, 1010], [50, 0, 0]) == 45.0
-    assert tick([100, 60, 1010], [40, 0, 0]) == 45.0  # and not re-held without a new conflict

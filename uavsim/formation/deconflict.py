@@ -23,6 +23,9 @@ from uavsim.formation.parts import WingmanGuide
 CONFLICT_HORIZON_S = 30.0
 #: Speed below the other aircraft's at which a yielding wingman drops back [m/s].
 DROP_BACK_MPS = 6.0
+#: A pair the speed backstop holds is released when its predicted miss distance exceeds
+#: this multiple of the avoidance radius (or it stops closing): the hysteresis band.
+RELEASE_FACTOR = 1.5
 
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
@@ -107,7 +110,7 @@ class RightOfWay:
         d = np.where(far[iu] | far[ju], d, d_now)
         close = np.flatnonzero(d < r_av)
         if not vertical:
-            close = self._latch(ids, iu, ju, dp, dv, close)
+            close = self._latch(ids, iu, ju, d, dp, dv, close)
         elif self._held:
             self._held = set()  # the layered join is over: its speed holds with it
         if close.size == 0:
@@ -159,17 +162,19 @@ class RightOfWay:
         ids: list[int],
         iu: np.ndarray,
         ju: np.ndarray,
+        d: np.ndarray,
         dp: np.ndarray,
         dv: np.ndarray,
         close: np.ndarray,
     ) -> np.ndarray:
-        """The speed backstop's pairs: this tick's predicted conflicts plus the held ones still closing.
+        """The speed backstop's pairs: this tick's predicted conflicts plus the held ones in the band.
 
         The straight-line prediction of a pair with a member turning onto its slot flickers
         in and out of the radius as the turn bends the path; a yielder let go for a few
         seconds speeds up again and, able to shed only a metre or two per second each
-        second, cannot stop closing in time when the prediction comes back. So a pair,
-        once held, stays held until it stops closing (``dp . dv >= 0``).
+        second, cannot stop closing in time when the prediction comes back. So a held pair
+        (predicted miss ``d`` inside the radius) is released only when ``d`` exceeds
+        :data:`RELEASE_FACTOR` times the radius or the pair stops closing (``dp . dv >= 0``).
         """
         if self._held:
             at = {m: k for k, m in enumerate(ids)}
@@ -181,7 +186,7 @@ class RightOfWay:
                 i, j = min(i, j), max(i, j)
                 # iu < ju index the upper triangle row by row: pair (i, j), i < j.
                 q = i * len(ids) - i * (i + 1) // 2 + (j - i - 1)
-                if float(dp[q] @ dv[q]) < 0.0:
+                if float(dp[q] @ dv[q]) < 0.0 and d[q] < RELEASE_FACTOR * self.avoid_m:
                     extra.append(q)
             if extra:
                 close = np.union1d(close, np.array(extra, dtype=close.dtype))
