@@ -106,3 +106,22 @@ def test_hold_back_keeps_a_held_pair_inside_the_release_band():
     # Held again from a new conflict, then released as soon as the pair diverges.
     assert tick([100, 0, 1010], [40, 0, 0]) == pytest.approx(held_v)
     assert tick([100, 60, 1010], [50, 0, 0]) == 45.0
+
+
+def test_layered_join_head_on_pair_moves_apart_in_height():
+    # Head-on (80 m/s closing, miss 0 m at 25 s) 10 m apart in height during the layered join:
+    # slowing one cannot help, so the lower goes a radius below the upper's height and the
+    # upper a radius above the lower's.
+    fs, st, routes, ids, pos = _setup([0, 0, 1000], [40, 0, 0], [2000, 0, 1010], [-40, 0, 0])
+    RightOfWay(PARAMS, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {}, 0.0, vertical=False
+    )
+    assert routes[2].h_cmd_m == pytest.approx(1010.0 - 48.0)
+    assert routes[3].h_cmd_m == pytest.approx(1000.0 + 48.0)
+    assert routes[2].a_enu_m[2] == routes[2].b_enu_m[2] == routes[2].h_cmd_m
+    # In trail (same heading) the heights are left to the layers: only the speed is held.
+    fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], [100, 0, 1010], [40, 0, 0])
+    RightOfWay(PARAMS, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {}, 0.0, vertical=False
+    )
+    assert routes[2].h_cmd_m == 1000.0 and routes[3].h_cmd_m == 1010.0

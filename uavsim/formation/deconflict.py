@@ -3,8 +3,7 @@
 A pair predicted (straight-line closest approach within :data:`CONFLICT_HORIZON_S`) to
 come inside the avoidance radius resolves it: the less formed member yields, vertically
 (:meth:`RightOfWay.apply`) or, during the layered join whose layers own the heights, by
-speed only (:meth:`RightOfWay.hold_back`), holding a pair from its first predicted conflict
-until it stops closing.
+speed (:meth:`RightOfWay.hold_back`; a crossing or head-on pair also moves apart in height).
 """
 
 from __future__ import annotations
@@ -27,7 +26,16 @@ DROP_BACK_MPS = 6.0
 #: this multiple of the avoidance radius (or it stops closing): the hysteresis band.
 RELEASE_FACTOR = 1.5
 
+#: Pairs closer than 45 deg in heading are "in trail": the one behind can drop back.
+_COS_TRAIL = math.cos(math.radians(45.0))
+
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _set_height(r: GuidanceRoute, h_m: float) -> None:
+    r.h_cmd_m = h_m
+    r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h_m])
+    r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h_m])
 
 
 def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -212,8 +220,11 @@ class RightOfWay:
         Of every predicted conflict between two aircraft less than 1.5 separation
         thresholds apart in height, the wingman behind the other (along the other's
         velocity) flies at most :data:`DROP_BACK_MPS` slower than it, so it does not
-        overtake it before the height gap is open. A pair stays held from its first predicted
-        conflict until it stops closing (see :meth:`_latch`). The leader never slows.
+        overtake it before the height gap is open; a pair held once stays held inside a
+        release band (see :meth:`_latch`). A crossing or head-on pair (headings more than
+        45 deg apart), which slowing cannot separate in time, also moves apart in height:
+        the lower to one avoidance radius below the upper's height, the upper to one above
+        the lower's. The leader never slows or moves.
         """
         for q in close:
             a, b = ids[iu[q]], ids[ju[q]]
@@ -222,6 +233,20 @@ class RightOfWay:
                 continue
             rel = pb[:2] - pa[:2]
             vb = states[b].vel_enu_mps[:2]
+            va = states[a].vel_enu_mps[:2]
+            if float(va @ vb) < _COS_TRAIL * float(np.hypot(*va)) * float(np.hypot(*vb)):
+                # Crossing or head-on: slowing one cannot open the miss in time (two aircraft
+                # of one layered stack climbing together keep their small height gap), so
+                # the two move apart in height, each from the other's current height.
+                lo, hi = (a, b) if pa[2] <= pb[2] else (b, a)
+                if lo != fs.leader and lo in routes:
+                    _set_height(
+                        routes[lo], min(routes[lo].h_cmd_m, float(states[hi].pos_enu_m[2]) - self.avoid_m)
+                    )
+                if hi != fs.leader and hi in routes:
+                    _set_height(
+                        routes[hi], max(routes[hi].h_cmd_m, float(states[lo].pos_enu_m[2]) + self.avoid_m)
+                    )
             # behind: the one the other is ahead of, judged along the other's velocity.
             y, o = (a, b) if float(rel @ vb) > 0.0 else (b, a)
             if y == fs.leader:
