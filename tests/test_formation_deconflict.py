@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from uavsim.core.state import UAVState
-from uavsim.formation.deconflict import CONFLICT_HORIZON_S, DROP_BACK_MPS, RightOfWay
+from uavsim.formation.deconflict import CONFLICT_HORIZON_S, DROP_BACK_MPS, RELEASE_FACTOR, RightOfWay
 from uavsim.formation.geometry import FormationParams, GuidanceRoute
 from uavsim.formation.group import FormationState, GroupSpec
 from uavsim.formation.shapes import ShapeSpec
@@ -79,3 +79,49 @@ def test_hold_back_slows_the_one_behind():
     assert routes[2].v_cmd_mps == pytest.approx(max(PARAMS.v_min_mps, 40.0 - DROP_BACK_MPS))
     assert routes[3].v_cmd_mps == 45.0 and routes[3].h_cmd_m == 1010.0
     assert math.isfinite(routes[2].h_cmd_m) and routes[2].h_cmd_m == 1000.0
+
+
+def test_hold_back_keeps_a_held_pair_inside_the_release_band():
+    row = RightOfWay(PARAMS, 48.0, 30.0)
+    guide = Guide({2: "far", 3: "far"})
+    held_v = max(PARAMS.v_min_mps, 40.0 - DROP_BACK_MPS)
+
+    def tick(p3, v3, rw=row):
+        fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], p3, v3)
+        rw.apply(fs, guide, ids, pos, st, routes, {}, 0.0, vertical=False)
+        return routes[2].v_cmd_mps
+
+    # Tick 1: closing 5 m/s from 100 m on one track -> predicted conflict, 2 held back.
+    assert tick([100, 0, 1010], [40, 0, 0]) == pytest.approx(held_v)
+    # Tick 2: 3 now 60 m to the side: closest approach (at 20 s) 60.8 m, outside the 48 m
+    # radius but inside the 1.5 x 48 = 72 m release band, and still closing: 2 stays held.
+    assert 48.0 < math.hypot(60.0, 10.0) < RELEASE_FACTOR * 48.0
+    assert tick([100, 60, 1010], [40, 0, 0]) == pytest.approx(held_v)
+    # A RightOfWay with no hold yet leaves that geometry alone.
+    assert tick([100, 60, 1010], [40, 0, 0], RightOfWay(PARAMS, 48.0, 30.0)) == 45.0
+    # Still closing, but the miss (80.6 m) is outside the band: released, and not re-held.
+    assert math.hypot(80.0, 10.0) > RELEASE_FACTOR * 48.0
+    assert tick([100, 80, 1010], [40, 0, 0]) == 45.0
+    assert tick([100, 60, 1010], [40, 0, 0]) == 45.0
+    # Held again from a new conflict, then released as soon as the pair diverges.
+    assert tick([100, 0, 1010], [40, 0, 0]) == pytest.approx(held_v)
+    assert tick([100, 60, 1010], [50, 0, 0]) == 45.0
+
+
+def test_layered_join_head_on_pair_moves_apart_in_height():
+    # Head-on (80 m/s closing, miss 0 m at 25 s) 10 m apart in height during the layered join:
+    # slowing one cannot help, so the lower goes a radius below the upper's height and the
+    # upper a radius above the lower's.
+    fs, st, routes, ids, pos = _setup([0, 0, 1000], [40, 0, 0], [2000, 0, 1010], [-40, 0, 0])
+    RightOfWay(PARAMS, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {}, 0.0, vertical=False
+    )
+    assert routes[2].h_cmd_m == pytest.approx(1010.0 - 48.0)
+    assert routes[3].h_cmd_m == pytest.approx(1000.0 + 48.0)
+    assert routes[2].a_enu_m[2] == routes[2].b_enu_m[2] == routes[2].h_cmd_m
+    # In trail (same heading) the heights are left to the layers: only the speed is held.
+    fs, st, routes, ids, pos = _setup([0, 0, 1000], [45, 0, 0], [100, 0, 1010], [40, 0, 0])
+    RightOfWay(PARAMS, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {}, 0.0, vertical=False
+    )
+    assert routes[2].h_cmd_m == 1000.0 and routes[3].h_cmd_m == 1010.0

@@ -3,7 +3,7 @@
 A pair predicted (straight-line closest approach within :data:`CONFLICT_HORIZON_S`) to
 come inside the avoidance radius resolves it: the less formed member yields, vertically
 (:meth:`RightOfWay.apply`) or, during the layered join whose layers own the heights, by
-speed only (:meth:`RightOfWay.hold_back`).
+speed (:meth:`RightOfWay.hold_back`; a crossing or head-on pair also moves apart in height).
 """
 
 from __future__ import annotations
@@ -22,12 +22,24 @@ from uavsim.formation.parts import WingmanGuide
 CONFLICT_HORIZON_S = 30.0
 #: Speed below the other aircraft's at which a yielding wingman drops back [m/s].
 DROP_BACK_MPS = 6.0
+#: A pair the speed backstop holds is released when its predicted miss distance exceeds
+#: this multiple of the avoidance radius (or it stops closing): the hysteresis band.
+RELEASE_FACTOR = 1.5
+
+#: Pairs closer than 45 deg in heading are "in trail": the one behind can drop back.
+_COS_TRAIL = math.cos(math.radians(45.0))
 
 #: Moving air: two near-mode (formed) members yield vertically only inside the separation
 #: threshold plus this fraction of the gap from it to the avoidance radius.
 FORMED_AVOID_FRACTION = 0.3
 
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _set_height(r: GuidanceRoute, h_m: float) -> None:
+    r.h_cmd_m = h_m
+    r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h_m])
+    r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h_m])
 
 
 def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -56,6 +68,8 @@ class RightOfWay:
         self._params = params
         self.avoid_m = avoid_m
         self._thr = separation_m
+        # Pairs the speed backstop holds (ids, smaller first); see hold_back.
+        self._held: set[tuple[int, int]] = set()
 
     def apply(
         self,
@@ -117,6 +131,10 @@ class RightOfWay:
             close = np.flatnonzero(d < np.where(far[iu] | far[ju], r_av, r_formed))
         else:
             close = np.flatnonzero(d < r_av)
+        if not vertical:
+            close = self._latch(ids, iu, ju, d, dp, dv, close)
+        elif self._held:
+            self._held = set()  # the layered join is over: its speed holds with it
         if close.size == 0:
             return
 
@@ -172,6 +190,46 @@ class RightOfWay:
                     )
             fs.log.avoidances += 1
 
+    def _latch(
+        self,
+        ids: list[int],
+        iu: np.ndarray,
+        ju: np.ndarray,
+        d: np.ndarray,
+        dp: np.ndarray,
+        dv: np.ndarray,
+        close: np.ndarray,
+    ) -> np.ndarray:
+        """The speed backstop's pairs: this tick's predicted conflicts plus the held ones in the band.
+
+        The straight-line prediction of a pair with a member turning onto its slot flickers
+        in and out of the radius as the turn bends the path; a yielder let go for a few
+        seconds speeds up again and, able to shed only a metre or two per second each
+        second, cannot stop closing in time when the prediction comes back. So a held pair
+        (predicted miss ``d`` inside the radius) is released only when ``d`` exceeds
+        :data:`RELEASE_FACTOR` times the radius or the pair stops closing (``dp . dv >= 0``).
+        """
+        if self._held:
+            at = {m: k for k, m in enumerate(ids)}
+            extra = []
+            for a, b in sorted(self._held):
+                i, j = at.get(a), at.get(b)
+                if i is None or j is None:
+                    continue
+                i, j = min(i, j), max(i, j)
+                # iu < ju index the upper triangle row by row: pair (i, j), i < j.
+                q = i * len(ids) - i * (i + 1) // 2 + (j - i - 1)
+                if float(dp[q] @ dv[q]) < 0.0 and d[q] < RELEASE_FACTOR * self.avoid_m:
+                    extra.append(q)
+            if extra:
+                close = np.union1d(close, np.array(extra, dtype=close.dtype))
+        held = set()
+        for q in close:
+            a, b = ids[iu[q]], ids[ju[q]]
+            held.add((a, b) if a < b else (b, a))
+        self._held = held
+        return close
+
     def hold_back(
         self,
         fs: FormationState,
@@ -187,7 +245,11 @@ class RightOfWay:
         Of every predicted conflict between two aircraft less than 1.5 separation
         thresholds apart in height, the wingman behind the other (along the other's
         velocity) flies at most :data:`DROP_BACK_MPS` slower than it, so it does not
-        overtake it before the height gap is open. The leader never slows.
+        overtake it before the height gap is open; a pair held once stays held inside a
+        release band (see :meth:`_latch`). A crossing or head-on pair (headings more than
+        45 deg apart), which slowing cannot separate in time, also moves apart in height:
+        the lower to one avoidance radius below the upper's height, the upper to one above
+        the lower's. The leader never slows or moves.
         """
         for q in close:
             a, b = ids[iu[q]], ids[ju[q]]
@@ -196,6 +258,20 @@ class RightOfWay:
                 continue
             rel = pb[:2] - pa[:2]
             vb = states[b].vel_enu_mps[:2]
+            va = states[a].vel_enu_mps[:2]
+            if float(va @ vb) < _COS_TRAIL * float(np.hypot(*va)) * float(np.hypot(*vb)):
+                # Crossing or head-on: slowing one cannot open the miss in time (two aircraft
+                # of one layered stack climbing together keep their small height gap), so
+                # the two move apart in height, each from the other's current height.
+                lo, hi = (a, b) if pa[2] <= pb[2] else (b, a)
+                if lo != fs.leader and lo in routes:
+                    _set_height(
+                        routes[lo], min(routes[lo].h_cmd_m, float(states[hi].pos_enu_m[2]) - self.avoid_m)
+                    )
+                if hi != fs.leader and hi in routes:
+                    _set_height(
+                        routes[hi], max(routes[hi].h_cmd_m, float(states[lo].pos_enu_m[2]) + self.avoid_m)
+                    )
             # behind: the one the other is ahead of, judged along the other's velocity.
             y, o = (a, b) if float(rel @ vb) > 0.0 else (b, a)
             if y == fs.leader:
