@@ -767,6 +767,36 @@ class PlannerEstimator:
             return None
         return self._pair(u, t, r.length_m, r.exposure, r)
 
+    def plan_many(self, pairs: Sequence[tuple[UAV, Target]]) -> list[PairEstimate | None]:
+        """Exact estimates of several pairs, as ``[self(u, t) for u, t in pairs]``.
+
+        The routes are planned together: their smoothing and refinement run in lockstep and
+        share the threat-integration calls (:func:`decision.planning._plan_routes`), which
+        gives the same routes with less per-call overhead.
+
+        Parameters
+        ----------
+        pairs : sequence of (UAV, Target)
+            The pairs (positions ENU [m], headings [rad]).
+
+        Returns
+        -------
+        list of PairEstimate or None
+            Each pair's estimate from its planned route (``None`` if planning fails).
+        """
+        from .planning import _plan_routes
+
+        calls = []
+        for u, t in pairs:
+            cfg = replace(self.config, rcs_m2=u.rcs_m2, map_xy=self.map_xy)
+            args = (self.field, u.pos_enu_m, u.heading_rad, t.pos_enu_m, self.limits, cfg)
+            calls.append((args, {"jam_factors": self.jam_factors, "cache": self.cache}))
+        self.planned += len(calls)
+        out: list[PairEstimate | None] = []
+        for (u, t), r in zip(pairs, _plan_routes(calls)):
+            out.append(None if isinstance(r, PlanningError) else self._pair(u, t, r.length_m, r.exposure, r))
+        return out
+
     def lower_bounds(
         self, uavs: Sequence[UAV], targets: Sequence[Target]
     ) -> tuple[np.ndarray, dict[tuple[int, int], PairEstimate]]:
@@ -1009,8 +1039,9 @@ def allocate_planned(
                 for i, j in lb
                 if (i, j) not in exact and uavs[i].uav_class in targets[j].allowed_classes
             ]
-        for i, j in todo:
-            exact[(i, j)] = estimate(uavs[i], targets[j])
+        # planned together (same routes as one by one, shared integration calls)
+        for k, e in zip(todo, estimate.plan_many([(uavs[i], targets[j]) for i, j in todo])):
+            exact[k] = e
     raise AssertionError("unreachable")  # pragma: no cover
 
 

@@ -59,7 +59,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .costmap import CostGrid, Point, grid_key, planning_map, repair_cost_to_go, tree_path
-from .errors import GoalInNoFlyZone, InvalidInput, StartInNoFlyZone, Unreachable
+from .errors import GoalInNoFlyZone, InvalidInput, PlanningError, StartInNoFlyZone, Unreachable
 from .threats import ThreatField
 
 _TWO_PI = 2.0 * math.pi
@@ -431,7 +431,7 @@ def _turn_ok(psi_a: float | np.ndarray, psi_b, max_turn: float):
     return np.abs(_wrap(np.asarray(psi_b) - psi_a)) <= max_turn + 1e-9
 
 
-def _astar(
+def _astar_gen(
     ctx: _Ctx,
     start: np.ndarray,
     psi0: float,
@@ -441,7 +441,8 @@ def _astar(
     first_leg_free: bool = False,
     heur=None,
 ):
-    """Core SAS search. Returns (waypoints list, goal reached, expansions)."""
+    """:func:`_astar` as a costing generator (see :func:`_drive`): each fan is costed by a
+    ``(ctx, a, b, LEGS)`` request."""
     cfg, lim = ctx.cfg, ctx.lim
     leg = cfg.leg_m
     cell = cfg.cell_m or leg / 2.0
@@ -578,7 +579,7 @@ def _astar(
         if nc + q.shape[0] == 0:
             continue
         ends = np.concatenate([gpos[cand], q]) if nc else q
-        cost, length, _, _, hit = ctx.legs(np.repeat(p[None, :], ends.shape[0], axis=0), ends)
+        cost, length, hit = yield (ctx, np.repeat(p[None, :], ends.shape[0], axis=0), ends, _LEGS)
         for k in range(nc):
             if not hit[k]:
                 gg = g + cost[k] + gctg[cand[k]]
@@ -629,6 +630,20 @@ def _astar(
     )
 
 
+def _astar(
+    ctx: _Ctx,
+    start: np.ndarray,
+    psi0: float,
+    goals: list[_Goal],
+    len_budget: float,
+    box: tuple[float, float, float, float],
+    first_leg_free: bool = False,
+    heur=None,
+):
+    """Core SAS search. Returns (waypoints list, goal reached, expansions)."""
+    return _drive(_astar_gen(ctx, start, psi0, goals, len_budget, box, first_leg_free, heur))
+
+
 def _trace(n: int, P, PAR) -> list[np.ndarray]:
     out = []
     while n >= 0:
@@ -637,23 +652,120 @@ def _trace(n: int, P, PAR) -> list[np.ndarray]:
     return out[::-1]
 
 
-def _segments_feasible(ctx: _Ctx, a: np.ndarray, b: np.ndarray, free_short: np.ndarray | None = None):
-    """Min-leg, climb and no-fly feasibility of segments a->b (S, 3); returns ok and costs."""
+def _feasible_mask(ctx: _Ctx, a: np.ndarray, b: np.ndarray, free_short: np.ndarray | None) -> np.ndarray:
+    """Segments a->b (S, 3) that pass the min-leg and climb tests (the ones worth costing)."""
     d = b - a
     length = np.linalg.norm(d, axis=1)
     ok = ctx.climb_ok(a, b) & (length >= ctx.lim.min_leg_m - 1e-6)
     if free_short is not None:
         ok |= free_short & ctx.climb_ok(a, b)
-    cost = np.full(a.shape[0], math.inf)
-    if np.any(ok):
-        c, *_, hit = ctx.legs(a[ok], b[ok])
+    return ok
+
+
+def _feasible_cost(ctx: _Ctx, ok: np.ndarray, length, expo, hit) -> np.ndarray:
+    """Costs of all S segments from the integrals of the ``ok`` ones (``inf`` elsewhere)."""
+    cost = np.full(ok.shape[0], math.inf)
+    if length is not None:
+        c = ctx.cfg.w_len * length + ctx.cfg.w_threat * expo
         c[hit] = math.inf
         cost[ok] = c
     return cost
 
 
-def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, first_free: bool) -> np.ndarray:
-    """Greedy shortcut: from each kept waypoint jump to the farthest one reachable by a
+def _segments_feasible(ctx: _Ctx, a: np.ndarray, b: np.ndarray, free_short: np.ndarray | None = None):
+    """Min-leg, climb and no-fly feasibility of segments a->b (S, 3); returns ok and costs."""
+    ok = _feasible_mask(ctx, a, b, free_short)
+    if not np.any(ok):
+        return _feasible_cost(ctx, ok, None, None, None)
+    length, _, expo, hit = ctx.field.segment_costs(
+        a[ok], b[ok], radar_ranges=ctx.ranges, sample_m=ctx.search_sample
+    )
+    return _feasible_cost(ctx, ok, length, expo, hit)
+
+
+# the ``free_short`` of a request that asks for the plain leg costs (the search's fans)
+_LEGS = object()
+
+
+def _drive(gen):
+    """Run a costing generator (``_astar_gen``, ``_smooth_gen``, ``_refine_gen``,
+    ``_post_gen``, ``_plan_route_gen``) alone. A request ``(ctx, a, b, free_short)`` is
+    answered by :func:`_segments_feasible`; one with ``free_short`` ``_LEGS`` by the search
+    step's ``(cost, length, hits_no_fly)`` of every segment (:meth:`_Ctx.legs`)."""
+    res = None
+    while True:
+        try:
+            req = gen.send(res)
+        except StopIteration as stop:
+            return stop.value
+        ctx, a, b, free = req
+        if free is _LEGS:
+            cost, length, _, _, hit = ctx.legs(a, b)
+            res = (cost, length, hit)
+        else:
+            res = _segments_feasible(ctx, a, b, free)
+
+
+def _drive_many(gens: list) -> list:
+    """Run costing generators in lockstep: the requests of one round that share a field, RCS
+    and integration step are integrated in one :meth:`ThreatField.segment_costs` call.
+
+    Segment integrals do not depend on the batch they are computed in (each sample's density
+    and each segment's sum are computed alone), so every generator sees the numbers
+    :func:`_drive` would give it; only the per-call overhead is shared. Returns each
+    generator's value, or the exception it raised.
+    """
+    out: list = [None] * len(gens)
+    res: list = [None] * len(gens)
+    live = list(range(len(gens)))
+    while live:
+        reqs = {}
+        for q in live:
+            try:
+                reqs[q] = gens[q].send(res[q])
+            except StopIteration as stop:
+                out[q] = stop.value
+            except PlanningError as exc:
+                out[q] = exc
+        live = list(reqs)
+        groups: dict[tuple, list] = {}
+        for q, (ctx, a, b, free) in reqs.items():
+            ok = None if free is _LEGS else _feasible_mask(ctx, a, b, free)
+            key = (id(ctx.field), ctx.ranges.tobytes(), ctx.search_sample)
+            groups.setdefault(key, []).append((q, ctx, a, b, ok))
+        for members in groups.values():
+            sel = [
+                (q, ctx, a, b, ok) if ok is None else (q, ctx, a[ok], b[ok], ok)
+                for q, ctx, a, b, ok in members
+            ]
+            n_ok = [x[2].shape[0] for x in sel]
+            L = X = np.zeros(0)
+            H = np.zeros(0, dtype=bool)
+            if sum(n_ok):
+                ctx0 = sel[0][1]
+                L, _, X, H = ctx0.field.segment_costs(
+                    np.concatenate([x[2] for x in sel]),
+                    np.concatenate([x[3] for x in sel]),
+                    radar_ranges=ctx0.ranges,
+                    sample_m=ctx0.search_sample,
+                )
+            o = 0
+            for (q, ctx, _, _, ok), k in zip(sel, n_ok):
+                if ok is None:  # plain leg costs, as _Ctx.legs computes them
+                    c = ctx.cfg.w_len * L[o : o + k] + ctx.cfg.w_threat * X[o : o + k]
+                    res[q] = (c, L[o : o + k], H[o : o + k])
+                elif k:
+                    res[q] = _feasible_cost(ctx, ok, L[o : o + k], X[o : o + k], H[o : o + k])
+                else:
+                    res[q] = _feasible_cost(ctx, ok, None, None, None)
+                o += k
+    return out
+
+
+def _smooth_gen(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, first_free: bool):
+    """:func:`_smooth` as a costing generator (see :func:`_drive`).
+
+    Greedy shortcut: from each kept waypoint jump to the farthest one reachable by a
     feasible direct leg that is not dearer than the sub-path it replaces."""
     lim = ctx.lim
     K = W.shape[0]
@@ -670,14 +782,12 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
             ia, ja, np.arctan2(dp[:, 1], dp[:, 0]), np.arctan2(dw[:, 1], dw[:, 0]), psi_out, lim.max_turn_rad
         )
         ia, ja = ia[land], ja[land]
-        c_all = _segments_feasible(ctx, W[ia], W[ja], free_short=(ia == 0) if first_free else None)
+        c_all = yield (ctx, W[ia], W[ja], (ia == 0) if first_free else None)
         C = np.full((K, K), math.inf)
         C[ia, ja] = c_all
         leg_cost = C[np.arange(K - 1), np.arange(1, K)]
     else:
-        leg_cost = _segments_feasible(
-            ctx, W[:-1], W[1:], free_short=np.arange(K - 1) == 0 if first_free else None
-        )
+        leg_cost = yield (ctx, W[:-1], W[1:], np.arange(K - 1) == 0 if first_free else None)
     cum = np.concatenate([[0.0], np.cumsum(leg_cost)])
     kept = [0]
     i = 0
@@ -705,7 +815,7 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
                     c = C[i, js[ok]]
                 else:
                     free = np.full(int(ok.sum()), first_free and i == 0)
-                    c = _segments_feasible(ctx, a[ok], b[ok], free_short=free)
+                    c = yield (ctx, a[ok], b[ok], free)
                 sub = cum[js[ok]] - cum[i]
                 good = c <= sub + 1e-9
                 if np.any(good):
@@ -715,6 +825,12 @@ def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, firs
         psi_prev = math.atan2(d[1], d[0])
         i = best_j
     return W[kept]
+
+
+def _smooth(ctx: _Ctx, W: np.ndarray, psi_in: float, psi_out: float | None, first_free: bool) -> np.ndarray:
+    """Greedy shortcut: from each kept waypoint jump to the farthest one reachable by a
+    feasible direct leg that is not dearer than the sub-path it replaces."""
+    return _drive(_smooth_gen(ctx, W, psi_in, psi_out, first_free))
 
 
 def _landing_ok(
@@ -816,7 +932,7 @@ def _turn_violations(W: np.ndarray, psi_in: float, psi_out: float | None, max_tu
     return np.abs(_wrap(np.diff(seq))) > max_turn + 1e-9
 
 
-def _refine(
+def _refine_gen(
     ctx: _Ctx,
     W: np.ndarray,
     psi_in: float,
@@ -825,8 +941,10 @@ def _refine(
     step0: float,
     step_min: float,
     max_sweeps: int = 2,
-) -> np.ndarray:
-    """Local descent on interior waypoints (horizontal moves, altitude kept).
+):
+    """:func:`_refine` as a costing generator (see :func:`_drive`).
+
+    Local descent on interior waypoints (horizontal moves, altitude kept).
 
     Waypoints of one parity move together (their cost terms are independent given the
     other parity); moves that break a turn limit are reverted until the route is valid.
@@ -864,7 +982,7 @@ def _refine(
                 A = np.concatenate([a0.reshape(-1, 3), ct.reshape(-1, 3)])
                 B = np.concatenate([ct.reshape(-1, 3), b1.reshape(-1, 3)])
                 free = np.concatenate([free_in.ravel(), np.zeros(mt * 9, dtype=bool)])
-                c = _segments_feasible(ctx, A, B, free_short=free)
+                c = yield (ctx, A, B, free)
                 tt = (c[: mt * 9] + c[mt * 9 :]).reshape(mt, 9)
                 # local turn at the moved point itself
                 din = ct - a0
@@ -901,6 +1019,21 @@ def _refine(
             step /= 2.0
             sweeps = 0
     return W
+
+
+def _refine(
+    ctx: _Ctx,
+    W: np.ndarray,
+    psi_in: float,
+    psi_out: float | None,
+    first_free: bool,
+    step0: float,
+    step_min: float,
+    max_sweeps: int = 2,
+) -> np.ndarray:
+    """Local descent on interior waypoints (horizontal moves, altitude kept); see
+    :func:`_refine_gen`."""
+    return _drive(_refine_gen(ctx, W, psi_in, psi_out, first_free, step0, step_min, max_sweeps))
 
 
 def _make_route(
@@ -949,15 +1082,19 @@ def _validate_common(field: ThreatField, limits: PlatformLimits, cfg: PlannerCon
         raise InvalidInput(f"PlannerConfig.leg_m {cfg.leg_m} m is below the minimum leg {limits.min_leg_m} m")
 
 
-def _post(ctx: _Ctx, W: np.ndarray, psi0: float, psi_goal: float | None, first_free: bool) -> np.ndarray:
+def _post_gen(ctx: _Ctx, W: np.ndarray, psi0: float, psi_goal: float | None, first_free: bool):
     cfg = ctx.cfg
     if cfg.smooth:
-        W = _smooth(ctx, W, psi0, psi_goal, first_free)
+        W = yield from _smooth_gen(ctx, W, psi0, psi_goal, first_free)
     if cfg.refine:
-        W = _refine(ctx, W, psi0, psi_goal, first_free, cfg.leg_m / 4.0, cfg.leg_m / 32.0)
+        W = yield from _refine_gen(ctx, W, psi0, psi_goal, first_free, cfg.leg_m / 4.0, cfg.leg_m / 32.0)
         if cfg.smooth:
-            W = _smooth(ctx, W, psi0, psi_goal, first_free)
+            W = yield from _smooth_gen(ctx, W, psi0, psi_goal, first_free)
     return W
+
+
+def _post(ctx: _Ctx, W: np.ndarray, psi0: float, psi_goal: float | None, first_free: bool) -> np.ndarray:
+    return _drive(_post_gen(ctx, W, psi0, psi_goal, first_free))
 
 
 def plan_route(
@@ -1019,7 +1156,7 @@ def plan_route(
     )
 
 
-def _plan_route(
+def _plan_route_gen(
     field: ThreatField,
     start_pos: Point,
     start_heading_rad: float,
@@ -1032,7 +1169,7 @@ def _plan_route(
     cache: PlanCache | None = None,
     _heuristic=None,
     _grid: tuple[CostGrid, tuple] | None = None,
-) -> Route:
+):
     _validate_common(field, limits, config)
     s = _check_point(start_pos, "start_pos", limits)
     g = _check_point(goal_pos, "goal_pos", limits)
@@ -1061,13 +1198,13 @@ def _plan_route(
             heur = _GridHeuristic(grid, goals)
     box = grid.bounds
     try:
-        n, gi, P, PAR, exp = _astar(
+        n, gi, P, PAR, exp = yield from _astar_gen(
             ctx, s, float(start_heading_rad), goals, limits.max_route_m, box, heur=heur
         )
     except Unreachable as exc:
         raise Unreachable(_why_unreachable(grid, s, g, str(exc))) from None
     W = np.array(_trace(n, P, PAR) + [g])
-    W = _post(ctx, W, float(start_heading_rad), goal_heading_rad, False)
+    W = yield from _post_gen(ctx, W, float(start_heading_rad), goal_heading_rad, False)
     route = _make_route(
         ctx,
         W,
@@ -1083,6 +1220,23 @@ def _plan_route(
             f"best route is {route.length_m:.0f} m, beyond max_route_m {limits.max_route_m:.0f} m"
         )
     return route
+
+
+def _plan_route(*args, **kw) -> Route:
+    """:func:`plan_route`'s work (internal keywords ``_heuristic``, ``_grid``)."""
+    return _drive(_plan_route_gen(*args, **kw))
+
+
+def _plan_routes(calls: Sequence[tuple[tuple, dict]]) -> list:
+    """Several :func:`plan_route` calls ``(args, kwargs)`` with their smoothing and refinement
+    run in lockstep (:func:`_drive_many`): the same routes, fewer integration calls.
+
+    Returns
+    -------
+    list of Route or PlanningError
+        Each call's route, or the planning error it raised (other errors propagate).
+    """
+    return _drive_many([_plan_route_gen(*a, **kw) for a, kw in calls])
 
 
 def planning_bounds(

@@ -285,6 +285,11 @@ def _segments_cross_polygon(a: np.ndarray, b: np.ndarray, e: tuple) -> np.ndarra
     return np.any(hit & box, axis=1)
 
 
+# radar-point pairs of a density batch above which the radars are culled per segment (a batch
+# of many routes' segments spans the map, so its own box culls almost nothing)
+_SPARSE_MIN = 20_000
+
+
 def _reaching(pos: np.ndarray, r2: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int) -> np.ndarray:
     """Indices of the threats at ``pos`` (T, 3) whose reach (squared radius ``r2`` [m^2], over
     the first ``dims`` axes) may touch the box ``[lo, hi]`` [m]; the margin keeps every
@@ -292,6 +297,40 @@ def _reaching(pos: np.ndarray, r2: np.ndarray, lo: np.ndarray, hi: np.ndarray, d
     p = pos[:, :dims]
     q = np.minimum(np.maximum(p, lo[:dims]), hi[:dims]) - p
     return ((q * q).sum(axis=1) <= r2 * (1.0 + 1e-6) + 1.0).nonzero()[0]
+
+
+def _radar_terms_sparse(
+    c: dict,
+    n_radars: int,
+    pts: np.ndarray,
+    act: np.ndarray,
+    radar_ranges: np.ndarray,
+    seg_info: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """The (N, n_radars) radar cover terms of :meth:`ThreatField.density` (field cache ``c``), computed only where a radar reaches the box of
+    the point's segment (``None`` when most pairs do: the dense product is cheaper).
+
+    A pair skipped here has the point beyond the radar's range (the point lies in its
+    segment's box, the margin absorbs rounding), so its dense term is an exact zero; the
+    others use the dense arithmetic element by element: the same matrix, bit for bit.
+    """
+    seg, slo, shi = seg_info
+    rp = c["r_pos"][act]
+    R = radar_ranges[act]
+    q = np.minimum(np.maximum(rp[None, :, :], slo[:, None, :]), shi[:, None, :]) - rp[None, :, :]
+    reach = (q * q).sum(axis=2) <= (R * R) * (1.0 + 1e-6) + 1.0  # (S, A), conservative
+    M = reach[seg]
+    ii, cc = M.nonzero()
+    if 2 * ii.size > M.size:
+        return None
+    dx = pts[ii, 0] - rp[cc, 0]
+    dy = pts[ii, 1] - rp[cc, 1]
+    dz = pts[ii, 2] - rp[cc, 2]
+    d2 = (dx * dx + dz * dz) + dy * dy
+    inv = (1.0 / (R * R))[cc]
+    T = np.zeros((pts.shape[0], n_radars))
+    T[ii, act[cc]] = np.maximum(1.0 - d2 * inv, 0.0)
+    return T
 
 
 @dataclass(frozen=True)
@@ -426,6 +465,7 @@ class ThreatField:
         *,
         radar_ranges: np.ndarray | None = None,
         _box: tuple[np.ndarray, np.ndarray] | None = None,
+        _seg: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """Threat cost density rho at ENU points.
 
@@ -442,6 +482,10 @@ class ThreatField:
         _box : tuple of two (3,) ndarray, optional
             A box ``(lo, hi)`` ENU [m] known to hold every point (internal: given by
             :meth:`segment_costs`); only radars and weapon sites that reach it are evaluated.
+        _seg : tuple of (N,) int, (S, 3) and (S, 3) ndarray, optional
+            Each point's segment and the segments' boxes ``(lo, hi)`` ENU [m] (internal:
+            given by :meth:`segment_costs`); in large batches a radar is evaluated only at the
+            points of segments whose box it reaches.
 
         Returns
         -------
@@ -473,7 +517,12 @@ class ThreatField:
                 # planner integrates short batches that see a few of the field's radars); the
                 # others' terms are exact zeros, kept in the product so no bit of it changes
                 act = _reaching(c["r_pos"], radar_ranges * radar_ranges, lo, hi, 3)
-                if act.size:
+                sparse = None
+                if act.size and _seg is not None and pts.shape[0] * act.size >= _SPARSE_MIN:
+                    sparse = _radar_terms_sparse(c, len(self.radars), pts, act, radar_ranges, _seg)
+                if sparse is not None:
+                    T = sparse
+                elif act.size:
                     rp = c["r_pos"][act]
                     dx = pts[:, 0:1] - rp[:, 0]
                     dy = pts[:, 1:2] - rp[:, 1]
@@ -487,6 +536,7 @@ class ThreatField:
                     else:
                         T = np.zeros((pts.shape[0], len(self.radars)))
                         T[:, act] = t
+                if act.size:
                     # the product over every radar, zeros included: BLAS sums in its own order
                     rho += T @ c["r_w"]
         if len(self.weapons):
@@ -643,7 +693,7 @@ class ThreatField:
             np.array([e0[:, 0].min(), e0[:, 1].min(), e0[:, 2].min()]),
             np.array([e1[:, 0].max(), e1[:, 1].max(), e1[:, 2].max()]),
         )
-        rho = self.density(pts, radar_ranges=radar_ranges, _box=box)
+        rho = self.density(pts, radar_ranges=radar_ranges, _box=box, _seg=(seg, e0, e1))
         dl = (length / n)[seg]
         exposure = np.bincount(seg, weights=rho * dl, minlength=S)
         high = np.bincount(seg, weights=(rho > 0.0) * dl, minlength=S)
