@@ -319,18 +319,63 @@ def _radar_terms_sparse(
     R = radar_ranges[act]
     q = np.minimum(np.maximum(rp[None, :, :], slo[:, None, :]), shi[:, None, :]) - rp[None, :, :]
     reach = (q * q).sum(axis=2) <= (R * R) * (1.0 + 1e-6) + 1.0  # (S, A), conservative
-    M = reach[seg]
-    ii, cc = M.nonzero()
-    if 2 * ii.size > M.size:
+    M = reach[seg]  # (N, A): the pairs worth evaluating
+    n_pairs = int(np.count_nonzero(M))
+    if 2 * n_pairs > M.size:
         return None
-    dx = pts[ii, 0] - rp[cc, 0]
-    dy = pts[ii, 1] - rp[cc, 1]
-    dz = pts[ii, 2] - rp[cc, 2]
-    d2 = (dx * dx + dz * dz) + dy * dy
-    inv = (1.0 / (R * R))[cc]
-    T = np.zeros((pts.shape[0], n_radars))
-    T[ii, act[cc]] = np.maximum(1.0 - d2 * inv, 0.0)
+    inv = 1.0 / (R * R)
+    # built radar by radar (rows of the transpose: contiguous gathers), copied to the
+    # C-ordered (N, n_radars) matrix the dense product uses
+    TT = np.zeros((n_radars, pts.shape[0]))
+    for k, r in enumerate(act.tolist()):
+        rows = M[:, k].nonzero()[0]
+        if rows.size == 0:
+            continue
+        p = pts[rows]
+        dx = p[:, 0] - rp[k, 0]
+        dy = p[:, 1] - rp[k, 1]
+        dz = p[:, 2] - rp[k, 2]
+        d2 = (dx * dx + dz * dz) + dy * dy
+        TT[r, rows] = np.maximum(1.0 - d2 * inv[k], 0.0)
+    T = np.ascontiguousarray(TT.T)
     return T
+
+
+def _weapon_terms_sparse(
+    c: dict,
+    n_weapons: int,
+    pts: np.ndarray,
+    act: np.ndarray,
+    seg_info: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """The (N, n_weapons) weapon-envelope terms of :meth:`ThreatField.density`, computed only
+    where a site's envelope reaches the box of the point's segment (``None`` when most do).
+
+    A skipped term is a zero (the dense one may be ``-0.0``, outside the envelope): the
+    product's row sums then differ at most in the sign of a zero, and ``rho`` (a sum started
+    at ``+0.0``) does not change by a bit.
+    """
+    seg, slo, shi = seg_info
+    wp = c["w_pos"][act]
+    r2 = c["w_rmax2"][act]
+    p = wp[None, :, :2]
+    q = np.minimum(np.maximum(p, slo[:, None, :2]), shi[:, None, :2]) - p
+    reach = ((q * q).sum(axis=2) <= r2 * (1.0 + 1e-6) + 1.0) & (c["w_alt"][act] >= slo[:, None, 2])
+    M = reach[seg]
+    if 2 * int(np.count_nonzero(M)) > M.size:
+        return None
+    TT = np.zeros((n_weapons, pts.shape[0]))
+    for k, w in enumerate(act.tolist()):
+        rows = M[:, k].nonzero()[0]
+        if rows.size == 0:
+            continue
+        pr = pts[rows]
+        dx = pr[:, 0] - wp[k, 0]
+        dy = pr[:, 1] - wp[k, 1]
+        dh2 = dx * dx + dy * dy
+        inside = (dh2 >= c["w_rmin2"][w]) & (dh2 <= c["w_rmax2"][w]) & (pr[:, 2] <= c["w_alt"][w])
+        TT[w, rows] = inside * (1.0 - dh2 * c["w_inv_rmax2"][w])
+    return np.ascontiguousarray(TT.T)
 
 
 @dataclass(frozen=True)
@@ -542,7 +587,12 @@ class ThreatField:
         if len(self.weapons):
             act = _reaching(c["w_pos"], c["w_rmax2"], lo, hi, 2)
             act = act[c["w_alt"][act] >= lo[2]]
-            if act.size:
+            W = None
+            if act.size and _seg is not None and pts.shape[0] * act.size >= _SPARSE_MIN:
+                W = _weapon_terms_sparse(c, len(self.weapons), pts, act, _seg)
+            if W is not None:
+                rho += W @ c["w_peak"]
+            elif act.size:
                 wp = c["w_pos"][act]
                 dx = pts[:, 0:1] - wp[:, 0]
                 dy = pts[:, 1:2] - wp[:, 1]
