@@ -285,6 +285,11 @@ def _segments_cross_polygon(a: np.ndarray, b: np.ndarray, e: tuple) -> np.ndarra
     return np.any(hit & box, axis=1)
 
 
+# radar-point pairs of a density batch above which the radars are culled per segment (a batch
+# of many routes' segments spans the map, so its own box culls almost nothing)
+_SPARSE_MIN = 20_000
+
+
 def _reaching(pos: np.ndarray, r2: np.ndarray, lo: np.ndarray, hi: np.ndarray, dims: int) -> np.ndarray:
     """Indices of the threats at ``pos`` (T, 3) whose reach (squared radius ``r2`` [m^2], over
     the first ``dims`` axes) may touch the box ``[lo, hi]`` [m]; the margin keeps every
@@ -292,6 +297,85 @@ def _reaching(pos: np.ndarray, r2: np.ndarray, lo: np.ndarray, hi: np.ndarray, d
     p = pos[:, :dims]
     q = np.minimum(np.maximum(p, lo[:dims]), hi[:dims]) - p
     return ((q * q).sum(axis=1) <= r2 * (1.0 + 1e-6) + 1.0).nonzero()[0]
+
+
+def _radar_terms_sparse(
+    c: dict,
+    n_radars: int,
+    pts: np.ndarray,
+    act: np.ndarray,
+    radar_ranges: np.ndarray,
+    seg_info: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """The (N, n_radars) radar cover terms of :meth:`ThreatField.density` (field cache ``c``), computed only where a radar reaches the box of
+    the point's segment (``None`` when most pairs do: the dense product is cheaper).
+
+    A pair skipped here has the point beyond the radar's range (the point lies in its
+    segment's box, the margin absorbs rounding), so its dense term is an exact zero; the
+    others use the dense arithmetic element by element: the same matrix, bit for bit.
+    """
+    seg, slo, shi = seg_info
+    rp = c["r_pos"][act]
+    R = radar_ranges[act]
+    q = np.minimum(np.maximum(rp[None, :, :], slo[:, None, :]), shi[:, None, :]) - rp[None, :, :]
+    reach = (q * q).sum(axis=2) <= (R * R) * (1.0 + 1e-6) + 1.0  # (S, A), conservative
+    M = reach[seg]  # (N, A): the pairs worth evaluating
+    n_pairs = int(np.count_nonzero(M))
+    if 2 * n_pairs > M.size:
+        return None
+    inv = 1.0 / (R * R)
+    # built radar by radar (rows of the transpose: contiguous gathers), copied to the
+    # C-ordered (N, n_radars) matrix the dense product uses
+    TT = np.zeros((n_radars, pts.shape[0]))
+    for k, r in enumerate(act.tolist()):
+        rows = M[:, k].nonzero()[0]
+        if rows.size == 0:
+            continue
+        p = pts[rows]
+        dx = p[:, 0] - rp[k, 0]
+        dy = p[:, 1] - rp[k, 1]
+        dz = p[:, 2] - rp[k, 2]
+        d2 = (dx * dx + dz * dz) + dy * dy
+        TT[r, rows] = np.maximum(1.0 - d2 * inv[k], 0.0)
+    T = np.ascontiguousarray(TT.T)
+    return T
+
+
+def _weapon_terms_sparse(
+    c: dict,
+    n_weapons: int,
+    pts: np.ndarray,
+    act: np.ndarray,
+    seg_info: tuple[np.ndarray, np.ndarray, np.ndarray],
+) -> np.ndarray | None:
+    """The (N, n_weapons) weapon-envelope terms of :meth:`ThreatField.density`, computed only
+    where a site's envelope reaches the box of the point's segment (``None`` when most do).
+
+    A skipped term is a zero (the dense one may be ``-0.0``, outside the envelope): the
+    product's row sums then differ at most in the sign of a zero, and ``rho`` (a sum started
+    at ``+0.0``) does not change by a bit.
+    """
+    seg, slo, shi = seg_info
+    wp = c["w_pos"][act]
+    r2 = c["w_rmax2"][act]
+    p = wp[None, :, :2]
+    q = np.minimum(np.maximum(p, slo[:, None, :2]), shi[:, None, :2]) - p
+    reach = ((q * q).sum(axis=2) <= r2 * (1.0 + 1e-6) + 1.0) & (c["w_alt"][act] >= slo[:, None, 2])
+    M = reach[seg]
+    if 2 * int(np.count_nonzero(M)) > M.size:
+        return None
+    TT = np.zeros((n_weapons, pts.shape[0]))
+    for k, w in enumerate(act.tolist()):
+        rows = M[:, k].nonzero()[0]
+        if rows.size == 0:
+            continue
+        pr = pts[rows]
+        dx = pr[:, 0] - wp[k, 0]
+        dy = pr[:, 1] - wp[k, 1]
+        dh2 = dx * dx + dy * dy
+        inside = (dh2 >= c["w_rmin2"][w]) & (dh2 <= c["w_rmax2"][w]) & (pr[:, 2] <= c["w_alt"][w])
+        TT[w, rows] = inside * (1.0 - dh2 * c["w_inv_rmax2"][w])
+    return np.ascontiguousarray(TT.T)
 
 
 @dataclass(frozen=True)
@@ -426,6 +510,7 @@ class ThreatField:
         *,
         radar_ranges: np.ndarray | None = None,
         _box: tuple[np.ndarray, np.ndarray] | None = None,
+        _seg: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """Threat cost density rho at ENU points.
 
@@ -442,6 +527,10 @@ class ThreatField:
         _box : tuple of two (3,) ndarray, optional
             A box ``(lo, hi)`` ENU [m] known to hold every point (internal: given by
             :meth:`segment_costs`); only radars and weapon sites that reach it are evaluated.
+        _seg : tuple of (N,) int, (S, 3) and (S, 3) ndarray, optional
+            Each point's segment and the segments' boxes ``(lo, hi)`` ENU [m] (internal:
+            given by :meth:`segment_costs`); in large batches a radar is evaluated only at the
+            points of segments whose box it reaches.
 
         Returns
         -------
@@ -473,7 +562,12 @@ class ThreatField:
                 # planner integrates short batches that see a few of the field's radars); the
                 # others' terms are exact zeros, kept in the product so no bit of it changes
                 act = _reaching(c["r_pos"], radar_ranges * radar_ranges, lo, hi, 3)
-                if act.size:
+                sparse = None
+                if act.size and _seg is not None and pts.shape[0] * act.size >= _SPARSE_MIN:
+                    sparse = _radar_terms_sparse(c, len(self.radars), pts, act, radar_ranges, _seg)
+                if sparse is not None:
+                    T = sparse
+                elif act.size:
                     rp = c["r_pos"][act]
                     dx = pts[:, 0:1] - rp[:, 0]
                     dy = pts[:, 1:2] - rp[:, 1]
@@ -487,12 +581,18 @@ class ThreatField:
                     else:
                         T = np.zeros((pts.shape[0], len(self.radars)))
                         T[:, act] = t
+                if act.size:
                     # the product over every radar, zeros included: BLAS sums in its own order
                     rho += T @ c["r_w"]
         if len(self.weapons):
             act = _reaching(c["w_pos"], c["w_rmax2"], lo, hi, 2)
             act = act[c["w_alt"][act] >= lo[2]]
-            if act.size:
+            W = None
+            if act.size and _seg is not None and pts.shape[0] * act.size >= _SPARSE_MIN:
+                W = _weapon_terms_sparse(c, len(self.weapons), pts, act, _seg)
+            if W is not None:
+                rho += W @ c["w_peak"]
+            elif act.size:
                 wp = c["w_pos"][act]
                 dx = pts[:, 0:1] - wp[:, 0]
                 dy = pts[:, 1:2] - wp[:, 1]
@@ -643,7 +743,7 @@ class ThreatField:
             np.array([e0[:, 0].min(), e0[:, 1].min(), e0[:, 2].min()]),
             np.array([e1[:, 0].max(), e1[:, 1].max(), e1[:, 2].max()]),
         )
-        rho = self.density(pts, radar_ranges=radar_ranges, _box=box)
+        rho = self.density(pts, radar_ranges=radar_ranges, _box=box, _seg=(seg, e0, e1))
         dl = (length / n)[seg]
         exposure = np.bincount(seg, weights=rho * dl, minlength=S)
         high = np.bincount(seg, weights=(rho > 0.0) * dl, minlength=S)
