@@ -5,10 +5,10 @@ import math
 
 import numpy as np
 import pytest
+from decision_fields import random_field
 
 from decision.allocation import UAV, SatisficingWeights, Target, allocate_planned, planner_estimator
 from decision.planning import PlannerConfig, PlatformLimits, plan_route
-from decision.threats import NoFlyZone, Radar, ThreatField, WeaponSite
 
 ALT = 1000.0
 LIM = PlatformLimits(min_leg_m=1000.0, max_turn_rad=math.radians(60), z_min_m=300.0, z_max_m=4000.0)
@@ -17,22 +17,7 @@ CFG = PlannerConfig(leg_m=2500.0, n_climb=1)
 
 def _instance(seed, n, m):
     rng = np.random.default_rng(seed)
-    radars = tuple(
-        Radar((rng.uniform(10e3, 50e3), rng.uniform(-20e3, 20e3), 0.0), rng.uniform(4e3, 8e3), id=f"r{i}")
-        for i in range(6)
-    )
-    weapons = tuple(
-        WeaponSite(
-            (rng.uniform(15e3, 45e3), rng.uniform(-15e3, 15e3), 0.0),
-            500.0,
-            rng.uniform(3e3, 5e3),
-            6000.0,
-            0.6,
-        )
-        for _ in range(2)
-    )
-    nfz = (NoFlyZone([(28e3, -4e3), (32e3, -4e3), (32e3, 6e3), (28e3, 6e3)]),)
-    field = ThreatField(radars, weapons, nfz)
+    field = random_field(rng, 2)
     uavs = [UAV(f"u{i}", "B", (0.0, rng.uniform(-18e3, 18e3), ALT), heading_rad=0.0) for i in range(n)]
     targets = [Target(f"t{j}", (60e3, rng.uniform(-18e3, 18e3), ALT), value=1.0 + j % 3) for j in range(m)]
     return field, uavs, targets

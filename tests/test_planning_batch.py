@@ -4,11 +4,11 @@ the per-segment threat culling of large density batches against the dense evalua
 import math
 
 import numpy as np
+from decision_fields import random_field
 
 from decision import threats
 from decision.allocation import UAV, Target, planner_estimator
 from decision.planning import PlannerConfig, PlatformLimits
-from decision.threats import NoFlyZone, Radar, ThreatField, WeaponSite
 
 ALT = 1000.0
 LIM = PlatformLimits(min_leg_m=1000.0, max_turn_rad=math.radians(60), z_min_m=300.0, z_max_m=4000.0)
@@ -16,22 +16,7 @@ CFG = PlannerConfig(leg_m=2500.0, n_climb=1)
 
 
 def _field(rng):
-    radars = tuple(
-        Radar((rng.uniform(10e3, 50e3), rng.uniform(-20e3, 20e3), 0.0), rng.uniform(4e3, 8e3), id=f"r{i}")
-        for i in range(6)
-    )
-    weapons = tuple(
-        WeaponSite(
-            (rng.uniform(15e3, 45e3), rng.uniform(-15e3, 15e3), 0.0),
-            500.0,
-            rng.uniform(3e3, 5e3),
-            6000.0,
-            0.6,
-        )
-        for _ in range(3)
-    )
-    nfz = (NoFlyZone([(28e3, -4e3), (32e3, -4e3), (32e3, 6e3), (28e3, 6e3)]),)
-    return ThreatField(radars, weapons, nfz)
+    return random_field(rng, 3)
 
 
 def test_plan_many_gives_the_routes_of_one_by_one_planning_bit_for_bit():
