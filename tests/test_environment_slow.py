@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from uavsim.core.scenario import parse_scenario
+from uavsim.formation.spec import moving_air_overrides
 from uavsim.io.mcap_read import read_states
 from uavsim.runner import run_scenario
 
@@ -66,7 +67,8 @@ def _flown_spreads(out: Path, raw: dict, summary: dict) -> dict[str, float]:
 def test_formation_demo_light_turbulence_keeps_geometry(wind_from_deg):
     wind = dict(WIND, wind_from_deg=wind_from_deg)
     s = run_scenario(
-        ROOT / "scenarios" / "formation_demo.toml", overrides={f"environment.{k}": v for k, v in wind.items()}
+        ROOT / "scenarios" / "formation_demo.toml",
+        overrides={**{f"environment.{k}": v for k, v in wind.items()}, **moving_air_overrides()},
     )
     # formation_demo scripts two losses (member 6 at 1000 s, leader 1 at 1150 s): "lost", not crashed
     assert all(u["status"] in ("ok", "lost") for u in s["uavs"]), [u.get("end_reason") for u in s["uavs"]]

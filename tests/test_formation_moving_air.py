@@ -19,6 +19,7 @@ from uavsim.formation.spec import (
     MOVING_AIR_DECISION_FILTER_S,
     MOVING_AIR_GROUND_SPEED_TAU_S,
     MOVING_AIR_K1_PER_S,
+    moving_air_overrides,
     parse_formations,
 )
 
@@ -26,25 +27,20 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize(
-    "ov, tau, filt",
-    [
-        ({}, 0.0, 0.0),  # still air: the paper's guidance, bit-identical to before
-        ({"environment.turbulence": "none"}, 0.0, 0.0),  # an [environment] of still air
-        ({"environment.turbulence": "light"}, MOVING_AIR_GROUND_SPEED_TAU_S, MOVING_AIR_DECISION_FILTER_S),
-        ({"environment.wind_speed_mps": 10.0}, MOVING_AIR_GROUND_SPEED_TAU_S, MOVING_AIR_DECISION_FILTER_S),
-        # A key the scenario sets itself wins over the moving-air default.
-        (
-            {"environment.wind_speed_mps": 10.0, "formations.0.guidance.ground_speed_tau_s": 0.0},
-            0.0,
-            MOVING_AIR_DECISION_FILTER_S,
-        ),
-    ],
+    "ov",
+    [{}, {"environment.turbulence": "light"}, {"environment.wind_speed_mps": 10.0}],
 )
-def test_moving_air_guidance_is_the_default_in_moving_air_only(ov, tau, filt):
-    (g,) = parse_formations(load_scenario(ROOT / "scenarios" / "formation_demo.toml", overrides=ov))
-    assert g.params.ground_speed_tau_s == tau and g.params.decision_filter_s == filt
-    assert g.params.k1_per_s == (MOVING_AIR_K1_PER_S if filt > 0.0 else FormationParams().k1_per_s)
-    assert MOVING_AIR_GROUND_SPEED_TAU_S > 0.0 and MOVING_AIR_DECISION_FILTER_S > 0.0
+def test_moving_air_guidance_is_opt_in(ov):
+    # Off by default, also in wind and turbulence (paper scenario 1 in wind lost separation
+    # with it on); moving_air_overrides switches it on, as --set would.
+    sc = ROOT / "scenarios" / "formation_demo.toml"
+    (g,) = parse_formations(load_scenario(sc, overrides=ov))
+    assert g.params.ground_speed_tau_s == 0.0 and g.params.decision_filter_s == 0.0
+    assert g.params.k1_per_s == FormationParams().k1_per_s
+    (g,) = parse_formations(load_scenario(sc, overrides={**ov, **moving_air_overrides()}))
+    assert g.params.ground_speed_tau_s == MOVING_AIR_GROUND_SPEED_TAU_S > 0.0
+    assert g.params.decision_filter_s == MOVING_AIR_DECISION_FILTER_S > 0.0
+    assert g.params.k1_per_s == MOVING_AIR_K1_PER_S
 
 
 def _fs(params: FormationParams) -> FormationState:

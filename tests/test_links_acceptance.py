@@ -14,6 +14,7 @@ from test_environment_slow import ROOT, _flown_spreads, _raw
 from test_sensors_acceptance import _BUILT, _check_navigation, _fly, _unwrap
 
 from uavsim.core.scenario import parse_scenario
+from uavsim.formation.spec import moving_air_overrides
 
 pytestmark = pytest.mark.slow
 
@@ -52,7 +53,9 @@ def _check_coordination(s: dict) -> None:
     strict=False,
 )
 def test_formation_demo_degraded(monkeypatch):
-    s, truth_rms, min_sep = _fly(monkeypatch, "formation_demo", overrides=DEGRADED)
+    s, truth_rms, min_sep = _fly(
+        monkeypatch, "formation_demo", overrides={**DEGRADED, **moving_air_overrides()}
+    )
     print("formation_demo degraded:", s["formation"], truth_rms, min_sep, s["datalink"])
     _check_navigation(s)
     assert truth_rms is not None and truth_rms <= 8.0

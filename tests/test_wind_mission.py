@@ -25,6 +25,7 @@ from decision.errors import InvalidInput
 from decision.threats import ThreatField
 from uavsim.batch.campaign import BatchError, ResultLog, draw_varied, parse_vary, plan_cases, run_batch
 from uavsim.core.scenario import parse_scenario
+from uavsim.formation.spec import moving_air_overrides
 from uavsim.io.mcap_read import read_states
 from uavsim.mission.planner import MissionPlanner, flight_time_s, forecast_wind_enu
 from uavsim.runner import run_scenario
@@ -375,7 +376,8 @@ def test_mini_raid_two_strikers_per_target_in_wind_arrive_together(tmp_path):
 @pytest.mark.slow
 def test_formation_demo_10mps_wind_light_turbulence_holds_the_slots():
     s = run_scenario(
-        ROOT / "scenarios" / "formation_demo.toml", overrides={f"environment.{k}": v for k, v in WIND.items()}
+        ROOT / "scenarios" / "formation_demo.toml",
+        overrides={**{f"environment.{k}": v for k, v in WIND.items()}, **moving_air_overrides()},
     )
     print(
         {

@@ -70,53 +70,40 @@ from uavsim.formation.controller import AssemblySpec, GroupSpec, ShapeChange
 from uavsim.formation.geometry import FormationError, FormationParams
 from uavsim.formation.shapes import ShapeSpec
 
-#: Default ``ground_speed_tau_s`` in moving air [s] (a scenario whose ``[environment]`` has
-#: wind, turbulence or gusts): short against the gusts (Dryden L_u / V ~ 10 s at 1 km), long
+#: Suggested ``ground_speed_tau_s`` in moving air [s] (opt-in, see :func:`moving_air_overrides`;
+#: the default stays 0 also in wind and turbulence, because in paper scenario 1 in 10 m/s wind
+#: and light turbulence these settings gave 18 formation separation events where the still-air
+#: guidance gave none): short against the gusts (Dryden L_u / V ~ 10 s at 1 km), long
 #: against the 0.1 s noise.
 MOVING_AIR_GROUND_SPEED_TAU_S = 2.0
-#: Default ``decision_filter_s`` in moving air [s]: a little longer than a gust.
+#: Suggested ``decision_filter_s`` in moving air [s]: a little longer than a gust.
 MOVING_AIR_DECISION_FILTER_S = 8.0
-#: Default ``k1_per_s`` of eq. 10 in moving air [1/s]: the along-track error settles with
+#: Suggested ``k1_per_s`` of eq. 10 in moving air [1/s]: the along-track error settles with
 #: time constant (1 + k2) / k1, 22 s at the still-air 0.08, longer than the gusts the
 #: leader and each wingman meet on their own (Dryden L_u / V ~ 13 s at 1 km); 0.15 halves it.
 MOVING_AIR_K1_PER_S = 0.15
 
 
-def moving_air(sc: Scenario) -> bool:
-    """True when the scenario's ``[environment]`` moves the air (wind, turbulence or gusts).
+def moving_air_overrides(n_groups: int = 1) -> dict[str, float]:
+    """The ``--set`` overrides that switch the moving-air formation guidance on for the first
+    ``n_groups`` formation tables (opt-in: off by default, also in wind and turbulence).
 
     Parameters
     ----------
-    sc : Scenario
-        A loaded scenario.
+    n_groups : int
+        How many ``[[formations]]`` tables to set.
 
     Returns
     -------
-    bool
-        Whether its formation groups get the moving-air guidance defaults.
+    dict
+        Dotted key -> value: ``ground_speed_tau_s``, ``decision_filter_s`` and ``k1_per_s`` of
+        each group's ``guidance`` at the suggested values above.
     """
-    env = sc.section("environment")
-    if env is None:
-        return False
-    return bool(env.wind_speed_mps > 0.0 or env.turbulence != "none" or env.gusts)
-
-
-def _moving_air_defaults(sc: Scenario, base: str, i: int) -> dict[str, float]:
-    """The moving-air guidance defaults for table ``i`` that its ``[formations.guidance]``
-    does not set itself (empty in still air: still-air runs are unchanged)."""
-    if not moving_air(sc):
-        return {}
-    raw = sc.raw.get(base)
-    table = raw[i] if isinstance(raw, list) else raw
-    given = table.get("guidance", {}) if isinstance(table, dict) else {}
-    out = {}
-    for k, v in (
-        ("ground_speed_tau_s", MOVING_AIR_GROUND_SPEED_TAU_S),
-        ("decision_filter_s", MOVING_AIR_DECISION_FILTER_S),
-        ("k1_per_s", MOVING_AIR_K1_PER_S),
-    ):
-        if k not in given:
-            out[k] = v
+    out: dict[str, float] = {}
+    for i in range(n_groups):
+        out[f"formations.{i}.guidance.ground_speed_tau_s"] = MOVING_AIR_GROUND_SPEED_TAU_S
+        out[f"formations.{i}.guidance.decision_filter_s"] = MOVING_AIR_DECISION_FILTER_S
+        out[f"formations.{i}.guidance.k1_per_s"] = MOVING_AIR_K1_PER_S
     return out
 
 
@@ -153,7 +140,6 @@ def parse_formations(sc: Scenario) -> list[GroupSpec]:
         try:
             shape = ShapeSpec(**{k: getattr(t, k) for k in SHAPE_KEYS})
             kw = {f.name: getattr(t.guidance, f.name) for f in fields(FormationParams)}
-            kw.update(_moving_air_defaults(sc, base, i))
             params = FormationParams(**kw)
         except FormationError as exc:
             raise _fail(file, where, str(exc)) from None

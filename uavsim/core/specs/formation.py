@@ -95,8 +95,8 @@ class GuidanceSection:
             "max": 60.0,
             "doc": "Eq. 10's speed as a ground speed, turned into an airspeed by the wind triangle "
             "with the wingman's own wind estimate (ground minus air velocity, low-passed over this "
-            "time). 0: commanded as an airspeed (the paper). Default: 2 when [environment] has "
-            "wind, turbulence or gusts, else 0.",
+            "time). 0: commanded as an airspeed (the paper). Suggested in wind or turbulence: 2 "
+            "(opt-in).",
         },
     )
     decision_filter_s: float = field(
@@ -106,7 +106,7 @@ class GuidanceSection:
             "min": 0.0,
             "max": 120.0,
             "doc": "Low-pass of the slot errors that decide capture, assembled and re-formed "
-            "(0: raw). Default: 8 when [environment] has wind, turbulence or gusts, else 0.",
+            "(0: raw). Suggested in wind or turbulence: 8 (opt-in).",
         },
     )
 
