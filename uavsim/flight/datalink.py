@@ -332,9 +332,9 @@ class Datalink:
         """The newest message on ``topic`` that ``receiver`` holds, from any sender."""
         if topic == "state":
             r = self._col.get(receiver)
-            row = self._st_sent[r] if r is not None else np.full(1, np.nan)
-            if np.isnan(row).all():
+            if r is None or np.isnan(self._st_sent[r]).all():
                 return None
+            row = self._st_sent[r]
             return self.last(receiver, self.ids[int(np.nanargmax(row))], topic)
         box = self._last.get(topic, {}).get(receiver, {})
         return max(box.values(), key=lambda m: m.t_sent_s) if box else None
