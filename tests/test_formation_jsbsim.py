@@ -180,15 +180,15 @@ def _assembly_separation_case(seed: int) -> None:
 
 # Seeds 4, 5 and 7 broke separation with the look-ahead deconfliction alone; 2 with an
 # earlier layered variant (a tall packed stack climbing together); 7 again with the
-# scheduled gains (a speed hold let go while the prediction flickered). 5 and 7 stay in the
-# quick set (with seed 0 in test_assembly_16_scattered_within_600s); 2, 4 and the rest run
-# with the slow set, which keeps the whole quick suite inside its 10 minutes.
-@pytest.mark.parametrize("seed", [5, 7])
+# scheduled gains (a speed hold let go while the prediction flickered). 7 stays in the quick
+# set (with seed 0 in test_assembly_16_scattered_within_600s); 2, 4, 5 and the rest run with
+# the slow set, which keeps the whole quick suite inside its 10 minutes.
+@pytest.mark.parametrize("seed", [7])
 def test_assembly_16_scattered_separation(seed):
     _assembly_separation_case(seed)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 6, 8, 9, 10, 11, 12, 13, 14, 15])
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5, 6, 8, 9, 10, 11, 12, 13, 14, 15])
 def test_assembly_16_scattered_separation_more_seeds(seed):
     _assembly_separation_case(seed)

@@ -159,6 +159,7 @@ def test_popup_no_fly_zone_is_avoided(base, tmp_path):
     assert str(striker) in next(t for t in s["targets"] if t["id"] == "T1")["arrival_times_s"]
 
 
+@pytest.mark.slow  # six mini_raid runs (39 s): with the slow set, to keep the quick suite in 10 minutes
 def test_jamming_reduces_losses(tmp_path):
     lost = {True: 0, False: 0}
     for jam in (True, False):
