@@ -125,3 +125,34 @@ def test_layered_join_head_on_pair_moves_apart_in_height():
         fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {}, 0.0, vertical=False
     )
     assert routes[2].h_cmd_m == 1000.0 and routes[3].h_cmd_m == 1010.0
+
+
+MOVING_AIR = FormationParams(v_min_mps=30.0, v_max_mps=55.0, decision_filter_s=8.0)
+
+
+def _abreast(err_3: float):
+    """Near-mode 3 abreast of near-mode 2, 40 m apart (inside the 48 m radius, outside the
+    moving-air formed radius 30 + 0.3 (48 - 30) = 35.4 m), closing sideways at 5 m/s."""
+    fs, st, routes, ids, pos = _setup([0, 0, 1000], [40, 0, 0], [0, 40, 1000], [40, -5, 0])
+    for m in (2, 3):
+        routes[m].a_enu_m = st[m].pos_enu_m.copy()
+        routes[m].b_enu_m = st[m].pos_enu_m + [100.0, -30.0 if m == 3 else 0.0, 0.0]
+    row = RightOfWay(MOVING_AIR, avoid_m=48.0, separation_m=30.0)
+    row.apply(fs, Guide({2: "near", 3: "near"}), ids, pos, st, routes, {2: 1.0, 3: err_3}, 0.0)
+    return fs, routes
+
+
+def test_moving_air_swaying_pair_at_40m_is_left_alone():
+    # Both within the radius of their slots: gust sway, not a conflict, until 35.4 m.
+    fs, routes = _abreast(err_3=10.0)
+    assert fs.log.avoidances == 0 and routes[3].h_cmd_m == 1000.0
+
+
+def test_moving_air_member_moving_to_a_new_slot_keeps_the_full_radius_and_stops_closing():
+    # 3 is 120 m from its new slot (a shape change): the full 48 m radius applies, it yields
+    # (3 is less formed) and, with no height gap yet, stops closing sideways as in still air.
+    fs, routes = _abreast(err_3=120.0)
+    assert fs.log.avoidances == 1
+    assert routes[3].h_cmd_m == pytest.approx(1000.0 + 48.0)
+    np.testing.assert_allclose(routes[3].a_enu_m, [0.0, 40.0, 1048.0])
+    np.testing.assert_allclose(routes[3].b_enu_m, [100.0, 40.0, 1048.0])

@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from uavsim.flight.turbulence_field import SCALE_LENGTH_M, sigma_mps
+
 _KT_TO_MPS = 0.514444444
 
 #: MIL-F-8785C intensity -> (W20 [m/s], JSBSim severity = probability-of-exceedance index).
@@ -42,6 +44,9 @@ MILSPEC_TURBULENCE: dict[str, tuple[float, int]] = {
 
 #: JSBSim ``atmosphere/turb-type`` values (FGWinds::tType: none, standard, culp, milspec, tustin).
 JSBSIM_TURB_TYPE = {"dryden": 3, "tustin": 4}
+
+#: ``turbulence_model`` of the one turbulence field shared by all aircraft.
+FIELD_MODEL = "field"
 
 #: The mean wind rises linearly from zero over this time [s] after the start: JSBSim trims
 #: in still air, and a step of the full wind would jump the airspeed by the wind speed.
@@ -75,6 +80,9 @@ class TurbulenceSetting:
 def turbulence_setting(level: str, model: str) -> TurbulenceSetting | None:
     """JSBSim turbulence parameters for a MIL-F-8785C ``level``, or None for ``"none"``.
 
+    None also for the shared ``"field"`` model (:mod:`uavsim.flight.turbulence_field`), which
+    JSBSim does not fly: the fleet adds it to the wind it writes.
+
     Raises
     ------
     ValueError
@@ -82,9 +90,9 @@ def turbulence_setting(level: str, model: str) -> TurbulenceSetting | None:
     """
     if level not in MILSPEC_TURBULENCE:
         raise ValueError(f"unknown turbulence level {level!r}")
-    if model not in JSBSIM_TURB_TYPE:
+    if model not in JSBSIM_TURB_TYPE and model != FIELD_MODEL:
         raise ValueError(f"unknown turbulence model {model!r}")
-    if level == "none":
+    if level == "none" or model == FIELD_MODEL:  # the field is flown through the wind, not JSBSim
         return None
     w20, sev = MILSPEC_TURBULENCE[level]
     return TurbulenceSetting(JSBSIM_TURB_TYPE[model], w20, sev)
@@ -199,6 +207,16 @@ class WindField:
         ge, gn, gu = self.gust_enu(t_s, e, n)
         return (me + ge, mn + gn, mu + gu)
 
+    def _field_summary(self) -> dict[str, Any]:
+        """The shared field's scale and its intensity at 1000 m (only when it is flown)."""
+        sp = self.spec
+        if sp.turbulence_model != FIELD_MODEL or sp.turbulence == "none":
+            return {}
+        return {
+            "turbulence_scale_m": round(SCALE_LENGTH_M, 3),
+            "turbulence_sigma_at_1000m_mps": round(float(sigma_mps(sp.turbulence, 1000.0)), 4),
+        }
+
     def summary(self) -> dict[str, Any]:
         """The ``environment`` block of ``summary.json``: what was flown."""
         sp = self.spec
@@ -220,6 +238,7 @@ class WindField:
             "turbulence_model": sp.turbulence_model,
             "turbulence_w20_mps": round(w20, 6),
             "turbulence_severity": sev,
+            **self._field_summary(),
             "gusts": [
                 {
                     "start_s": g.start_s,
@@ -236,6 +255,7 @@ class WindField:
 
 
 __all__ = [
+    "FIELD_MODEL",
     "JSBSIM_TURB_TYPE",
     "MILSPEC_TURBULENCE",
     "TurbulenceSetting",

@@ -21,10 +21,12 @@ import numpy as np
 
 from uavsim.core.scenario import AircraftSpec, Scenario, ScenarioError
 from uavsim.core.state import Commands, UAVState
+from uavsim.flight import turbulence_field
 from uavsim.flight.airframe import POST_STALL_SPEED_FLOOR_FACTOR, Airframe, TrimError
-from uavsim.flight.environment import WindField, turbulence_setting
+from uavsim.flight.environment import FIELD_MODEL, WIND_RAMP_S, WindField, turbulence_setting
 from uavsim.flight.guidance import AIR_MASS_GAINS, Autopilot, RouteTracker
 from uavsim.flight.navigation import FleetNavigation, Navigator
+from uavsim.flight.turbulence_field import TurbulenceField
 
 #: Radius of the orbit an aircraft flies at the end of an open route it must hold at [m].
 LOITER_RADIUS_M = 600.0
@@ -196,6 +198,11 @@ class Fleet:
         self.seed = scenario.seed if seed is None else int(seed)
         env = scenario.section("environment")
         self.wind: WindField | None = None if env is None else WindField(env)
+        #: The one turbulence field of the air mass (``turbulence_model = "field"``), else None.
+        self.turbulence: TurbulenceField | None = None
+        if env is not None and env.turbulence != "none" and env.turbulence_model == FIELD_MODEL:
+            rng = np.random.default_rng(turbulence_field.seed_sequence(self.seed))
+            self.turbulence = TurbulenceField(env.turbulence, rng)
         #: True once the wind is steady and written to every aircraft (then step() skips it).
         self._wind_steady = False
         self.dt_s = scenario.dt_s
@@ -292,13 +299,18 @@ class Fleet:
         wind = self.wind
         if wind is not None and self._wind_steady:
             wind = None  # steady: held by every airframe since the last write
+        gusts = None if wind is None or self.turbulence is None else self._field_gusts(wind)
         for uid, m in self.members.items():
             prev = m.state
             if prev.status != "ok":  # not m.alive, without the property call
                 continue
             af = m.airframe
             if wind is not None:  # the air mass here, held for this guidance block
-                af.set_wind_enu(*wind.wind_enu(self.t_s, prev.pos_enu_m))
+                w = wind.wind_enu(self.t_s, prev.pos_enu_m)
+                if gusts is not None:
+                    g = gusts[uid]
+                    w = (w[0] + g[0], w[1] + g[1], w[2] + g[2])
+                af.set_wind_enu(*w)
             st = m.state = af.advance(n, commands.get(uid))
             # Plain floats: numpy on two 3-vectors costs more than the whole sum.
             x0, y0, z0 = prev.pos_enu_m.tolist()
@@ -309,10 +321,28 @@ class Fleet:
                 m.end_reason = m.end_reason or af.crash_reason
                 m.end_time_s = st.t_s
                 ended.append((uid, st.status))
-        if wind is not None and self.t_s >= wind.steady_after_s:
+        if wind is not None and self.turbulence is None and self.t_s >= wind.steady_after_s:
             self._wind_steady = True
         self.t_s += self.guidance_dt_s
         return ended
+
+    def _field_gusts(self, wind: WindField) -> dict[int, tuple[float, float, float]]:
+        """The shared turbulence field at every live aircraft now, ENU [m/s], by id.
+
+        Ramped in with the mean wind (:data:`~uavsim.flight.environment.WIND_RAMP_S`): the
+        aircraft were trimmed in still air.
+        """
+        field = self.turbulence
+        assert field is not None
+        live = [(uid, m.state.pos_enu_m) for uid, m in self.members.items() if m.state.status == "ok"]
+        if not live:
+            return {}
+        pos = np.array([p for _, p in live], dtype=float)
+        drift = np.array([wind.mean_wind_enu(float(p[2])) for _, p in live], dtype=float)
+        g = field.gust_enu(pos, self.t_s, drift)
+        if self.t_s < WIND_RAMP_S:
+            g *= max(self.t_s, 0.0) / WIND_RAMP_S
+        return {uid: (float(r[0]), float(r[1]), float(r[2])) for (uid, _), r in zip(live, g.tolist())}
 
     def mark(self, uid: int, status: str, reason: str) -> None:
         """End aircraft ``uid`` for a non-physical reason (shot down, returned home)."""

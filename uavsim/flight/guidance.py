@@ -751,6 +751,17 @@ class RouteTracker:
         self._straight_from_m = -math.inf
         self._ramp_start_m = 0.0
 
+    def refit_turns(self) -> None:
+        """Size the turns again after the autopilot's ``turn_bank_rad`` changed.
+
+        The progress along the route is kept, and so is a turn being flown (its arc is not
+        moved under the aircraft); the others get the new radius.
+        """
+        new = [self._make_fillet(i) for i in range(self.n_legs)]
+        if self.in_turn:
+            new[self.leg_index] = self._fillets[self.leg_index]
+        self._fillets = new
+
     @property
     def n_legs(self) -> int:
         """Number of legs (K for a closed route, K - 1 for an open one)."""

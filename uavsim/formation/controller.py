@@ -81,7 +81,7 @@ from uavsim.formation.preview import (
 )
 from uavsim.formation.reconfig import LeaderSuccession, Reslotting
 from uavsim.formation.separation import SeparationMonitor
-from uavsim.formation.shapes import ShapeSpec
+from uavsim.formation.shapes import ShapeSpec, span_turn_bank_rad
 from uavsim.formation.wingmen import InducedRoutes
 
 __all__ = [
@@ -212,6 +212,11 @@ class FormationController:
         self._err_slots: dict[int, Slot] = {}  # the slots _err_f was filtered on
         self._err_leader = -1
         self.last_routes: dict[int, GuidanceRoute] = {}
+        #: Moving air: the leader's turn bank the slots' span allows (span_turn_bank_rad), the
+        #: slots it was computed for, and each autopilot's own turn bank before any limit.
+        self._span_bank_rad: float | None = None
+        self._span_slots: dict[int, Slot] = {}
+        self._base_bank_rad: dict[int, float] = {}
         self._apply_gains()
         note = OrbitAssembly.orbit_note(self.fs)
         if note is not None:
@@ -283,6 +288,23 @@ class FormationController:
     def _layering(self) -> bool:
         return self.joiner.active(self.fs)
 
+    def _limit_turn_bank(self, lead: UAVState) -> None:
+        """Moving air: the leader turns no steeper than its widest slot can follow.
+
+        A 16-ship wedge spans +-480 m: at the 15 deg a 180 m box turns with, its outer slot
+        would need 68 m/s (band 32-55). :func:`~uavsim.formation.shapes.span_turn_bank_rad`
+        gives the bank, re-applied after every re-slotting (a shape change, a loss).
+        """
+        self._span_slots = dict(self.fs.slots)
+        p = self.fs.params
+        self._span_bank_rad = span_turn_bank_rad(
+            self.fs.slots.values(), max(lead.airspeed_mps, p.v_min_mps), p.v_min_mps, p.v_max_mps
+        )
+        self._apply_gains()
+        refit = getattr(self.fs.tracker, "refit_turns", None)
+        if refit is not None:
+            refit()
+
     def _apply_gains(self) -> None:
         """Give the leader's and wingmen's autopilots the group's bank settings.
 
@@ -305,9 +327,15 @@ class FormationController:
                 and hasattr(gains, "accel_ref_mps2")
             ):
                 kw["accel_ref_mps2"] = g.wingman_accel_ref_mps2
+            base = self._base_bank_rad.setdefault(m, gains.turn_bank_rad)
             if m == self.fs.leader and g.leader_turn_bank_rad is not None:
                 kw["turn_bank_rad"] = g.leader_turn_bank_rad
                 kw["max_bank_rad"] = max(kw.get("max_bank_rad", gains.max_bank_rad), g.leader_turn_bank_rad)
+            span = self._span_bank_rad
+            if m == self.fs.leader and span is not None and span < kw.get("turn_bank_rad", base):
+                kw["turn_bank_rad"] = span
+            elif span is not None and "turn_bank_rad" not in kw and gains.turn_bank_rad != base:
+                kw["turn_bank_rad"] = base  # a former leader, or a span that grew again
             if kw:
                 new = dataclasses.replace(gains, **kw)
                 new.validate()
@@ -359,6 +387,8 @@ class FormationController:
         if not fs.alive:
             return {}
         self.reslot.scheduled_changes(fs, t_s, states)
+        if fs.params.ground_speed_tau_s > 0.0 and fs.slots != self._span_slots:
+            self._limit_turn_bank(states[fs.leader])
 
         lead = states[fs.leader]
         out: dict[int, Commands] = {fs.leader: self.assembly.leader_command(fs, t_s, lead, dt_s)}

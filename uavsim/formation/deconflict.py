@@ -127,8 +127,13 @@ class RightOfWay:
             # route frozen along the heading) throws the yielder off its slot into the next
             # one. Two near-mode aircraft yield only once closer than FORMED_AVOID_FRACTION
             # of the way from the threshold to the radius.
+            # A member further than the radius from its slot is not swaying about it but
+            # moving to it (a shape change, a re-slot after a loss): its pairs keep the full
+            # radius, or a wingman crossing to its new slot passes the leader at 26 m.
             r_formed = self._thr + FORMED_AVOID_FRACTION * (r_av - self._thr)
-            close = np.flatnonzero(d < np.where(far[iu] | far[ju], r_av, r_formed))
+            err = np.array([errs.get(m, 0.0) for m in ids])
+            swaying = (err[iu] < r_av) & (err[ju] < r_av)
+            close = np.flatnonzero(d < np.where((far[iu] | far[ju]) | ~swaying, r_av, r_formed))
         else:
             close = np.flatnonzero(d < r_av)
         if not vertical:
@@ -167,7 +172,11 @@ class RightOfWay:
             # Moving air: a near-mode yielder keeps its induced route sideways (it leads back to
             # its slot, clear of the others'; frozen along the heading in a turn it drifts
             # across the next slot) and only changes height and speed.
-            keep = self._params.decision_filter_s > 0.0 and guide.mode(y) == "near"
+            # One moving to a new slot (further than the radius from it) stops closing
+            # sideways like in still air: its route to the slot may cross the other's.
+            keep = (
+                self._params.decision_filter_s > 0.0 and guide.mode(y) == "near" and errs.get(y, 0.0) < r_av
+            )
             if abs(zy - zo) < 0.5 * r_av and keep:
                 rel = states[o].pos_enu_m[:2] - states[y].pos_enu_m[:2]
                 v_o = states[o].vel_enu_mps[:2]

@@ -12,13 +12,14 @@ airframe metadata (:func:`uavsim.core.aircraft.uav_class`), nowhere else.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from uavsim.core.aircraft import STRIKE_CLASS, uav_class
+from uavsim.core.frames import G0_MPS2
 from uavsim.formation.geometry import FormationError, Slot, slot_positions
 
 SHAPES = ("wedge", "echelon", "line_abreast", "column", "box")
@@ -243,6 +244,41 @@ def choose_leader(
         raise FormationError("no surviving member can take the lead")
     pool = [c for c in candidates if kinds[c] == preferred_kind] or list(candidates)
     return min(pool, key=lambda c: (float(np.linalg.norm(slot_of[c])), c))
+
+
+def span_turn_bank_rad(
+    slots: Iterable[Slot], v_mps: float, v_min_mps: float, v_max_mps: float, use: float = 0.8
+) -> float:
+    """Steepest leader bank [rad] at which every slot can keep its place through a turn.
+
+    A slot ``d_w`` to the side of a leader turning on radius ``R = v^2 / (g tan(bank))``
+    flies radius ``R +- d_w``, so at ``v (1 +- d_w / R)``: the outer one faster, the inner
+    one slower. The bank is the one at which the widest slot (both sides, a turn may go
+    either way) reaches ``use`` of the room the speed band leaves it on the tighter side.
+
+    Parameters
+    ----------
+    slots : iterable of Slot
+        The group's slots (leader at 0).
+    v_mps : float
+        Formation speed [m/s].
+    v_min_mps, v_max_mps : float
+        Wingmen's speed band [m/s].
+    use : float, optional
+        Fraction of the band's room the turn may take (default 0.8: the rest for gusts).
+
+    Returns
+    -------
+    float
+        Bank [rad]; pi/2 when no slot is to the side, 0 when the band leaves no room.
+    """
+    d = max((abs(s.d_w_m) for s in slots), default=0.0)
+    if d <= 0.0:
+        return 0.5 * math.pi
+    room = use * min(v_max_mps / v_mps - 1.0, 1.0 - v_min_mps / v_mps)
+    if room <= 0.0:
+        return 0.0
+    return math.atan(room * v_mps * v_mps / (G0_MPS2 * d))
 
 
 def layout(

@@ -124,7 +124,12 @@ class EnvironmentSpec:
     )
     turbulence_model: str = field(
         default="dryden",
-        metadata={"choices": ("dryden", "tustin"), "doc": "JSBSim Milspec Dryden or Tustin filters"},
+        metadata={
+            "choices": ("dryden", "tustin", "field"),
+            "doc": "dryden / tustin: JSBSim's Milspec filters, one independent stream per aircraft; "
+            "field: one frozen Dryden field of the air mass shared by all aircraft (spatially "
+            "correlated over the 533 m scale length, drifting with the mean wind), for formations",
+        },
     )
     gusts: tuple[GustSpec, ...] = field(
         default=(), metadata={"max_items": 1000, "doc": "discrete 1-cosine gusts"}
