@@ -156,3 +156,29 @@ def test_moving_air_member_moving_to_a_new_slot_keeps_the_full_radius_and_stops_
     assert routes[3].h_cmd_m == pytest.approx(1000.0 + 48.0)
     np.testing.assert_allclose(routes[3].a_enu_m, [0.0, 40.0, 1048.0])
     np.testing.assert_allclose(routes[3].b_enu_m, [100.0, 40.0, 1048.0])
+
+
+def test_moving_air_yielder_stays_on_its_side_of_the_others_height_and_command():
+    # 3 (less formed) is below 2; 2 climbs to a transit height 240 m up, 3 descends to one
+    # 280 m down. Still air sends 3 to 2's command - 48 m = 1192 m, across 2's height; in
+    # moving air 3 keeps its own, lower command.
+    fs, st, routes, ids, pos = _setup([0, 0, 1014], [40, 0, 0], [500, 0, 996], [-40, 0, 0])
+    routes[2].h_cmd_m, routes[3].h_cmd_m = 1240.0, 720.0
+    RightOfWay(MOVING_AIR, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {2: 370.0, 3: 373.0}, 0.0
+    )
+    assert fs.log.avoidances == 1 and routes[3].h_cmd_m == 720.0
+    # without a command of its own below, it goes 48 m below the lower of the two heights
+    fs, st, routes, ids, pos = _setup([0, 0, 1014], [40, 0, 0], [500, 0, 996], [-40, 0, 0])
+    routes[2].h_cmd_m, routes[3].h_cmd_m = 1240.0, 1000.0
+    RightOfWay(MOVING_AIR, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {2: 370.0, 3: 373.0}, 0.0
+    )
+    assert routes[3].h_cmd_m == pytest.approx(1014.0 - 48.0)
+    # still air keeps its rule (bit-identical runs)
+    fs, st, routes, ids, pos = _setup([0, 0, 1014], [40, 0, 0], [500, 0, 996], [-40, 0, 0])
+    routes[2].h_cmd_m, routes[3].h_cmd_m = 1240.0, 720.0
+    RightOfWay(PARAMS, 48.0, 30.0).apply(
+        fs, Guide({2: "far", 3: "far"}), ids, pos, st, routes, {2: 370.0, 3: 373.0}, 0.0
+    )
+    assert routes[3].h_cmd_m == pytest.approx(1192.0)

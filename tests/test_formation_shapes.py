@@ -226,3 +226,20 @@ def test_separation_edge_triggered_with_rearm():
     assert s["events"] == 2 and s["min_separation_m"] == 45.0 and s["min_pair"] == [1, 2]
     with pytest.raises(FormationError, match="ids for"):
         mon.update(9.0, [1], np.zeros((2, 3)))
+
+
+def test_span_turn_bank_keeps_the_widest_slot_in_the_speed_band():
+    from uavsim.core.frames import G0_MPS2
+    from uavsim.formation.geometry import Slot
+    from uavsim.formation.shapes import span_turn_bank_rad
+
+    slots = [Slot(0.0, 0.0, 0.0), Slot(-60.0, 50.0, 0.0), Slot(480.0, 400.0, 0.0)]
+    v, lo, hi = 42.0, 32.0, 55.0
+    bank = span_turn_bank_rad(slots, v, lo, hi, use=1.0)
+    r = v * v / (G0_MPS2 * math.tan(bank))
+    # the tighter side binds: the inner slot 480 m in slows to exactly the band's floor
+    assert v * (1.0 - 480.0 / r) == pytest.approx(lo)
+    assert v * (1.0 + 480.0 / r) < hi
+    assert span_turn_bank_rad(slots, v, lo, hi) < bank  # 0.8 of the room by default
+    assert span_turn_bank_rad([Slot(0.0, 60.0, 0.0)], v, lo, hi) == pytest.approx(math.pi / 2)
+    assert span_turn_bank_rad(slots, 32.0, lo, hi) == 0.0

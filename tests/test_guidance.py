@@ -3,6 +3,7 @@ states, and closed-loop route / line tracking on the nonlinear JSBSim models."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -47,6 +48,24 @@ def test_line_geometry_hand_cases():
     assert chi == pytest.approx(math.pi / 2) and e == pytest.approx(-5.0)  # right of a northward line
     with pytest.raises(ValueError):
         line_geometry([0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 1.0, 50.0])
+
+
+def test_refit_turns_resizes_the_fillets_to_a_new_bank_and_keeps_the_progress():
+    ap = Autopilot(GuidanceGains(), 0.5)
+    rt = RouteTracker(ap, [[0, 0, 1000], [8000, 0, 1000], [8000, 8000, 1000], [0, 8000, 1000]], 40.0)
+    rt.leg_index = 1
+    ap.gains = dataclasses.replace(ap.gains, turn_bank_rad=math.radians(5.0))
+    rt.refit_turns()
+    r = 40.0**2 / (G0_MPS2 * math.tan(math.radians(5.0)))
+    assert rt._fillets[0].radius_m == pytest.approx(r) and rt._fillets[1].radius_m == pytest.approx(r)
+    assert rt.leg_index == 1
+    # a turn being flown keeps its arc
+    rt.in_turn = True
+    flown = rt._fillets[1]
+    ap.gains = dataclasses.replace(ap.gains, turn_bank_rad=math.radians(20.0))
+    rt.refit_turns()
+    assert rt._fillets[1] is flown
+    assert rt._fillets[0].radius_m == pytest.approx(40.0**2 / (G0_MPS2 * math.tan(math.radians(20.0))))
 
 
 def test_fillet_is_tangent_to_both_legs():

@@ -166,7 +166,16 @@ class RightOfWay:
             zy, zo = float(states[y].pos_enu_m[2]), float(states[o].pos_enu_m[2])
             h_o = routes[o].h_cmd_m if o in routes else zo
             side = 1.0 if zy >= zo else -1.0
-            r.h_cmd_m = h_o + side * r_av
+            if self._params.decision_filter_s > 0.0:
+                # Clear of where the other is and of where it is going, and never moved towards
+                # it: of a pair on far-apart transit heights (one climbing 240 m, one
+                # descending 280 m) the yielder was sent back across the other's height.
+                if side > 0.0:
+                    r.h_cmd_m = max(r.h_cmd_m, max(h_o, zo) + r_av)
+                else:
+                    r.h_cmd_m = min(r.h_cmd_m, min(h_o, zo) - r_av)
+            else:
+                r.h_cmd_m = h_o + side * r_av
             r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], r.h_cmd_m])
             r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], r.h_cmd_m])
             # Moving air: a near-mode yielder keeps its induced route sideways (it leads back to
