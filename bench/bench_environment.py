@@ -16,7 +16,11 @@ the load drifts between runs (the best-of ratio moved between 0.79 and 1.10 in o
 components (they always run in the FCS / aerodynamics), so their cost relative to the build
 before them is part of both. Run::
 
-    python bench/bench_environment.py [--sim-s 30] [--repeat 7]
+    python bench/bench_environment.py [--sim-s 30] [--repeat 7] [--turbulence-model field]
+
+``--turbulence-model field`` measures the one shared turbulence field of the air mass
+(:mod:`uavsim.flight.turbulence_field`, sampled for all aircraft every guidance tick) in
+place of JSBSim's Milspec model.
 """
 
 from __future__ import annotations
@@ -35,10 +39,15 @@ from uavsim.core.scenario import parse_scenario  # noqa: E402
 from uavsim.runner import run_scenario  # noqa: E402
 
 
-def one(sim_s: float, environment: bool) -> float:
+def one(sim_s: float, environment: bool, model: str = "dryden") -> float:
     raw = scenario_raw(sim_s)
     if environment:
-        raw["environment"] = {"wind_speed_mps": 10.0, "wind_from_deg": 300.0, "turbulence": "light"}
+        raw["environment"] = {
+            "wind_speed_mps": 10.0,
+            "wind_from_deg": 300.0,
+            "turbulence": "light",
+            "turbulence_model": model,
+        }
         raw["airframe_model"] = {"actuators": "servo", "aerodynamics": "post_stall", "alpha_limiter": True}
     sc = parse_scenario(raw, Path("bench_environment.toml"))
     first: list[float] = []
@@ -58,20 +67,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-s", type=float, default=30.0)
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--turbulence-model", choices=("dryden", "tustin", "field"), default="dryden")
     args = ap.parse_args()
+    m = args.turbulence_model
     pairs: list[tuple[float, float]] = []
     for i in range(args.repeat):
         if i % 2 == 0:
             a = one(args.sim_s, False)
-            b = one(args.sim_s, True)
+            b = one(args.sim_s, True, m)
         else:
-            b = one(args.sim_s, True)
+            b = one(args.sim_s, True, m)
             a = one(args.sim_s, False)
         pairs.append((a, b))
     best_a = max(a for a, _ in pairs)
     best_b = max(b for _, b in pairs)
     ratios = sorted(b / a for a, b in pairs)
-    print(f"32 aircraft, {args.sim_s:.0f} s of sim, {args.repeat} pairs")
+    print(f"32 aircraft, {args.sim_s:.0f} s of sim, {args.repeat} pairs, turbulence model {m}")
     print(f"(a) still air                      : {best_a:8.2f} sim-s per CPU-s (best)")
     print(f"(b) wind + light turbulence + servos: {best_b:7.2f} sim-s per CPU-s (best)")
     print(f"pair ratios b/a: {' '.join(f'{r:.3f}' for r in ratios)}; of the bests {best_b / best_a:.3f}")

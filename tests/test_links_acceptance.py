@@ -23,6 +23,8 @@ DEGRADED = {
     "datalink.loss_rate": 0.1,
     "datalink.latency_s": 0.2,
     "environment.turbulence": "light",
+    # the formation's air: one turbulence field shared by all aircraft (test_turbulence_field.py)
+    "environment.turbulence_model": "field",
 }
 
 

@@ -377,7 +377,13 @@ def test_mini_raid_two_strikers_per_target_in_wind_arrive_together(tmp_path):
 def test_formation_demo_10mps_wind_light_turbulence_holds_the_slots():
     s = run_scenario(
         ROOT / "scenarios" / "formation_demo.toml",
-        overrides={**{f"environment.{k}": v for k, v in WIND.items()}, **moving_air_overrides()},
+        overrides={
+            **{f"environment.{k}": v for k, v in WIND.items()},
+            # One turbulence field for the whole air mass: neighbours 60 m apart feel nearly
+            # the same gust (JSBSim's model gives each aircraft its own stream).
+            "environment.turbulence_model": "field",
+            **moving_air_overrides(),
+        },
     )
     print(
         {
