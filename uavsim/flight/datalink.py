@@ -144,7 +144,13 @@ class Datalink:
         n = len(self.ids)
         self._st_sent = np.full((n, n), np.nan)  # NaN: nothing received yet
         self._st_recv = np.full((n, n), np.nan)
-        self._st_payload = np.empty((n, n), dtype=object)
+        # The payload a receiver holds by serial number (an int array takes a masked write in
+        # place; an object array pays a reference count per element): serial -> payload of the
+        # messages still held by someone (pruned as the table grows, _prune_payloads).
+        self._st_msg = np.full((n, n), -1, dtype=np.int64)
+        self._payloads: dict[int, Any] = {}
+        self._serial = 0
+        self._off_diag: dict[int, np.ndarray] = {}  # n -> (n, n) all-but-the-diagonal mask
         self._outages = [self._outage(o, radars or {}) for o in spec.outages]
         self.counts = {"sent": 0, "delivered": 0, "lost_random": 0, "lost_range": 0, "lost_outage": 0}
         #: The same counts for the coordination messages (every topic but ``"state"``).
@@ -171,15 +177,15 @@ class Datalink:
 
     # ------------------------------------------------------------------ the world's side
 
-    def _down(self, t_s: float, ids: list[int], pos: np.ndarray) -> np.ndarray:
-        """Radios out at ``t_s`` (one flag per id)."""
+    def _down(self, t_s: float, ids: list[int], pos: Callable[[], np.ndarray]) -> np.ndarray:
+        """Radios out at ``t_s`` (one flag per id); ``pos()`` gives the ids' positions (ENU [m])."""
         down = np.zeros(len(ids), dtype=bool)
         for o in self._outages:
             if not (o.start_s <= t_s < o.end_s):
                 continue
             hit = np.ones(len(ids), dtype=bool) if o.uavs is None else np.array([u in o.uavs for u in ids])
             if o.center_enu_m is not None:
-                d = pos - o.center_enu_m
+                d = pos() - o.center_enu_m
                 hit &= np.einsum("ij,ij->i", d, d) <= o.radius_m**2
             down |= hit
         return down
@@ -192,46 +198,78 @@ class Datalink:
         payloads: list[Any],
         states: Mapping[int, UAVState],
         to: Iterable[int] | None = None,
+        ids: list[int] | None = None,
     ) -> None:
         """Send one message from each of ``senders`` to every other live UAV (or to the live
-        ones of ``to``, and the sender), with loss, range and outages."""
-        ids = [u for u in self.ids if u in states and states[u].status == "ok"]
+        ones of ``to``, and the sender), with loss, range and outages.
+
+        ``ids``: the live UAVs in id order when the caller has them already (the state
+        broadcast passes its ``senders``: every live UAV sends and receives).
+        """
+        if ids is None:
+            ids = [u for u in self.ids if u in states and states[u].status == "ok"]
         if to is not None:
             keep = set(to) | set(senders)
             ids = [u for u in ids if u in keep]
         if not ids or not senders:
             return
         counts = self.counts if topic == "state" else self.coord_counts
-        col = {u: k for k, u in enumerate(ids)}
-        pos = np.array([states[u].pos_enu_m for u in ids], dtype=float)
-        down = self._down(t_s, ids, pos)
         n = len(ids)
-        rows = [col.get(s) for s in senders]
-        live = [k for k, i in enumerate(rows) if i is not None]
+        held: list[np.ndarray] = []
+
+        def pos() -> np.ndarray:  # true positions, only gathered for a range limit or a jamming disc
+            if not held:
+                held.append(np.array([states[u].pos_enu_m for u in ids], dtype=float))
+            return held[0]
+
+        down = self._down(t_s, ids, pos) if self._outages else np.zeros(n, dtype=bool)
+        any_down = bool(self._outages) and bool(down.any())
+        everyone = senders is ids  # sender k is receiver k: no index bookkeeping
+        if everyone:
+            rows: list[int | None] = list(range(n))
+            live = list(range(n))
+        else:
+            col = {u: k for k, u in enumerate(ids)}
+            rows = [col.get(s) for s in senders]
+            live = [k for k, i in enumerate(rows) if i is not None]
         counts["sent"] += (n - 1) * len(live)
         # Senders whose radio is up; a downed sender draws nothing and loses all it sends.
-        talk = [k for k in live if not down[rows[k]]]
+        talk = [k for k in live if not down[rows[k]]] if any_down else live
         counts["lost_outage"] += (n - 1) * (len(live) - len(talk))
         if not talk:
             return
-        src = np.array([rows[k] for k in talk])
-        up = np.broadcast_to(~down, (len(talk), n)).copy()
-        up[np.arange(len(talk)), src] = False  # not to itself
-        counts["lost_outage"] += int(np.count_nonzero(down)) * len(talk)
+        m = len(talk)
+        if everyone and not any_down:  # all to all but itself
+            src: Any = slice(None)
+            mask = self._off_diag.get(n)
+            if mask is None:
+                mask = self._off_diag[n] = ~np.eye(n, dtype=bool)
+            up = mask.copy()
+        else:
+            src = np.array([rows[k] for k in talk])
+            up = np.repeat(~down[None, :], m, axis=0)
+            up[np.arange(m), src] = False  # not to itself
+            counts["lost_outage"] += int(np.count_nonzero(down)) * m
         if not math.isinf(self._range):
-            d = pos[None, :, :] - pos[src][:, None, :]
+            p = pos()
+            d = p[None, :, :] - p[src][:, None, :]
             far = up & (np.einsum("kij,kij->ki", d, d) > self._range**2)
             counts["lost_range"] += int(np.count_nonzero(far))
             up &= ~far
         if self.spec.loss_rate > 0.0:
             # One draw per (sender, receiver) pair, in id order, whatever else happens:
             # one (senders, n) block is the same stream as a row per sender in turn.
-            lost = self._rng.random((len(talk), n)) < self.spec.loss_rate
-            counts["lost_random"] += int(np.count_nonzero(up & lost))
-            up &= ~lost
+            kept = self._rng.random((m, n)) >= self.spec.loss_rate
+            before = int(np.count_nonzero(up))
+            up &= kept
+            counts["lost_random"] += before - int(np.count_nonzero(up))
         anyone = up.any(axis=1)
-        if anyone.any():
-            sel = np.flatnonzero(anyone)
+        if anyone.all():  # the usual case: every sender reaches someone
+            snd = senders if m == len(senders) else [senders[k] for k in talk]
+            pay = payloads if m == len(senders) else [payloads[k] for k in talk]
+            self._queue.append(_Batch(t_s + self.spec.latency_s, t_s, topic, snd, pay, ids, up))
+        elif anyone.any():
+            sel = np.flatnonzero(anyone).tolist()
             self._queue.append(
                 _Batch(
                     t_s + self.spec.latency_s,
@@ -260,19 +298,35 @@ class Datalink:
             (self.counts if b.topic == "state" else self.coord_counts)["delivered"] += n
 
     def _store_states(self, b: _Batch, t_s: float) -> None:
-        """Write a delivered state batch into the [receiver, sender] arrays."""
-        snd = [self._col[s] for s in b.senders]
-        if len(b.receivers) == len(self.ids):  # every UAV alive: all rows, no index list
-            ix: Any = (slice(None), snd)
+        """Write a delivered state batch into the [receiver, sender] arrays (in place, where heard)."""
+        ids = self.ids
+        n = len(ids)
+        m = len(b.payloads)
+        base = self._serial
+        self._serial += m
+        held = self._payloads
+        for k, payload in enumerate(b.payloads):
+            held[base + k] = payload
+        serial = np.arange(base, base + m)
+        if b.senders == ids and b.receivers == ids:  # every UAV alive and heard by someone
+            heard = b.heard.T
         else:
-            ix = np.ix_([self._col[r] for r in b.receivers], snd)
-        heard = b.heard.T
-        self._st_sent[ix] = np.where(heard, b.t_sent_s, self._st_sent[ix])
-        self._st_recv[ix] = np.where(heard, t_s, self._st_recv[ix])
-        pay = np.empty(len(b.senders), dtype=object)
-        for k, payload in enumerate(b.payloads):  # element-wise: a payload may be a sequence
-            pay[k] = payload
-        self._st_payload[ix] = np.where(heard, pay[None, :], self._st_payload[ix])
+            snd = [self._col[s] for s in b.senders]
+            heard = np.zeros((n, n), dtype=bool)
+            heard[np.ix_([self._col[r] for r in b.receivers], snd)] = b.heard.T
+            full = np.full(n, -1, dtype=np.int64)
+            full[snd] = serial
+            serial = full
+        np.copyto(self._st_sent, b.t_sent_s, where=heard)
+        np.copyto(self._st_recv, t_s, where=heard)
+        np.copyto(self._st_msg, serial[None, :], where=heard)
+        if len(held) > 8 * n + 64:
+            self._prune_payloads()
+
+    def _prune_payloads(self) -> None:
+        """Forget the state payloads that no receiver holds any more."""
+        live = set(np.unique(self._st_msg).tolist())
+        self._payloads = {k: v for k, v in self._payloads.items() if k in live}
 
     def exchange(self, t_s: float, states: Mapping[int, UAVState]) -> None:
         """One guidance tick of the radios: broadcasts due at ``t_s`` [s], then deliveries due.
@@ -287,7 +341,11 @@ class Datalink:
             # At most one broadcast a tick; the schedule k / rate_hz is kept (no drift).
             self._n_sent = math.floor((t_s + 1e-9) / self._period) + 1
             senders = [u for u in self.ids if u in states and states[u].status == "ok"]
-            self._transmit(t_s, "state", senders, [self._message(u, states[u]) for u in senders], states)
+            if self._message is state_message:  # the state itself: no call per sender
+                payloads: list[Any] = [states[u] for u in senders]
+            else:
+                payloads = [self._message(u, states[u]) for u in senders]
+            self._transmit(t_s, "state", senders, payloads, states, ids=senders)
         self._deliver(t_s)
 
     def post(
@@ -308,7 +366,9 @@ class Datalink:
         if topic == "state":
             k = self._col[sender]
             self._st_sent[k, k] = self._st_recv[k, k] = t_s
-            self._st_payload[k, k] = payload
+            self._payloads[self._serial] = payload
+            self._st_msg[k, k] = self._serial
+            self._serial += 1
         else:
             self._last.setdefault(topic, {}).setdefault(sender, {})[sender] = Received(payload, t_s, t_s)
         self._transmit(t_s, topic, [sender], [payload], states, to=to)
@@ -326,7 +386,7 @@ class Datalink:
         t_sent = float(self._st_sent[r, s])
         if t_sent != t_sent:  # NaN: nothing yet
             return None
-        return Received(self._st_payload[r, s], t_sent, float(self._st_recv[r, s]))
+        return Received(self._payloads[int(self._st_msg[r, s])], t_sent, float(self._st_recv[r, s]))
 
     def inbox(self, receiver: int, topic: str) -> Received | None:
         """The newest message on ``topic`` that ``receiver`` holds, from any sender."""

@@ -252,7 +252,14 @@ class FleetKalmanNavigator:
     with a few numpy operations per tick instead of per-aircraft Python: the cost of a tick
     barely grows with the fleet. Every aircraft still draws only from its own stream. All
     aircraft share one covariance per axis (same sensors, same update times: the covariance
-    does not depend on the data).
+    does not depend on the data), held as plain floats (Python arithmetic on three numbers is
+    cheaper than numpy on 3-vectors, and rounds the same).
+
+    Each aircraft takes ``_PER_TICK`` standard normal draws a tick, ``_BLOCK`` ticks at a time
+    (:meth:`_refill`), by column: accelerometer noise 0-2, baro bias step 3, AHRS error steps
+    4-6, baro noise 7, GNSS bias steps 8-10, GNSS position noise 11-13, GNSS velocity noise
+    14-16, pitot noise 17, rate noise 18-20. ``tests/test_navigation.py`` checks the arrays
+    against a per-aircraft scalar reference on the same draws (:class:`AxisKF` and floats).
 
     Parameters
     ----------
@@ -267,159 +274,215 @@ class FleetKalmanNavigator:
         self.params = p
         self.ids = list(streams)
         self.rngs = [streams[u] for u in self.ids]
-        w0 = np.array([r.standard_normal(12) for r in self.rngs]).reshape(len(self.ids), 12)
+        n = len(self.ids)
+        w0 = np.array([r.standard_normal(12) for r in self.rngs]).reshape(n, 12)
         self.sig_gnss_bias = np.array([1.0, 1.0, 2.0]) * p.gnss_bias_sigma_m  # vertical ~2x (Gnss)
         self.gnss_bias = w0[:, 0:3] * self.sig_gnss_bias
-        self.baro_bias = w0[:, 3] * p.baro_bias_sigma_m
         self.sig_att = np.array(
             [p.ahrs_attitude_sigma_rad, p.ahrs_attitude_sigma_rad, p.ahrs_heading_sigma_rad]
         )
-        self.att_err = w0[:, 4:7] * self.sig_att
+        #: The Gauss-Markov errors of each aircraft, [baro bias [m], roll, pitch, heading [rad]]:
+        #: one array, so that one tick's step of all four is two multiplies and an add.
+        self.gm = np.column_stack((w0[:, 3] * p.baro_bias_sigma_m, w0[:, 4:7] * self.sig_att))
         self.acc_bias = w0[:, 7:10] * p.imu_accel_bias_sigma_mps2
         self.pitot_bias = w0[:, 10] * p.pitot_bias_sigma_mps
         self.sig_pos = np.array([p.gnss_pos_noise_m, p.gnss_pos_noise_m, p.gnss_vert_noise_m])
-        self.r_pos = np.maximum(self.sig_pos**2, _MIN_VAR)
+        self.r_pos = np.maximum(self.sig_pos**2, _MIN_VAR).tolist()
         self.r_vel = max(p.gnss_vel_noise_mps**2, _MIN_VAR)
         self.r_baro = max(p.baro_noise_m**2 + p.baro_bias_sigma_m**2, _MIN_VAR)
         self.q = max(p.imu_accel_noise_mps2**2 + p.imu_accel_bias_sigma_mps2**2, _MIN_VAR)
         self.var_p0 = max(p.gnss_pos_noise_m**2 + p.gnss_bias_sigma_m**2, _MIN_VAR)
         self.var_v0 = max(p.gnss_vel_noise_mps**2, _MIN_VAR)
         self.period_s = 1.0 / p.gnss_rate_hz
-        self.gnss_gm = gm_coefficients(1.0, p.gnss_bias_tau_s, self.period_s)
+        phi, q1 = gm_coefficients(1.0, p.gnss_bias_tau_s, self.period_s)
+        self._gnss_step = (phi, q1 * self.sig_gnss_bias)
         self.x: np.ndarray | None = None
-        self.v = np.zeros((len(self.ids), 3))
+        self.v = np.zeros((n, 3))
         self.v_prev: np.ndarray | None = None
-        self.p11 = np.full(3, self.var_p0)
-        self.p12 = np.zeros(3)
-        self.p22 = np.full(3, self.var_v0)
+        #: The shared covariance, per axis E, N, U [m^2, m^2/s, m^2/s^2].
+        self.p11 = [self.var_p0] * 3
+        self.p12 = [0.0] * 3
+        self.p22 = [self.var_v0] * 3
         self.t_prev: float | None = None
         self.next_fix_s = 0.0
         self.pending: deque[tuple[float, float, np.ndarray, np.ndarray]] = deque()
-        self._z = np.zeros((0, len(self.ids), _PER_TICK))
-        self._k = 0
+        self._k = _BLOCK  # ticks used of the current block: the first tick draws one
+        self._z = self._acc = self._baro = self._out = np.zeros((n, 0, 0))
         self._dt = -1.0
-        self._gm_tick = (1.0, 0.0, 1.0, np.zeros(3))
-        self.err2_h = np.zeros(len(self.ids))
-        self.err2_v = np.zeros(len(self.ids))
-        self.n_err = np.zeros(len(self.ids), dtype=int)
+        self._gm_coef = (np.ones(4), np.zeros(4))
+        self.err2_h = np.zeros(n)
+        self.err2_v = np.zeros(n)
+        self.n_err = np.zeros(n, dtype=int)
 
-    def _draws(self) -> np.ndarray:
-        if self._k >= len(self._z):
-            self._z = np.stack([r.standard_normal((_BLOCK, _PER_TICK)) for r in self.rngs], axis=1)
-            self._k = 0
-        z = self._z[self._k]
-        self._k += 1
-        return z
+    def _refill(self) -> None:
+        """The next ``_BLOCK`` ticks of draws of every aircraft (straight into its rows of one
+        buffer), and the noises that do not depend on the tick's state, scaled for the block."""
+        p = self.params
+        z = np.empty((len(self.rngs), _BLOCK, _PER_TICK))
+        for r, rows in zip(self.rngs, z):
+            r.standard_normal(out=rows)
+        self._z = z
+        self._acc = self.acc_bias[:, None, :] + z[:, :, 0:3] * p.imu_accel_noise_mps2
+        self._baro = z[:, :, 7] * p.baro_noise_m
+        # Per tick, the columns handed to the estimates: attitude errors 0-2 (written each
+        # tick), rate noise 3-5, the altitude correction 6, course 7, ground speed 8, pitot 9.
+        out = np.empty((len(self.rngs), _BLOCK, 10))
+        out[:, :, 3:6] = z[:, :, 18:21] * p.ahrs_rate_noise_rps
+        out[:, :, 9] = self.pitot_bias[:, None] + z[:, :, 17] * p.pitot_noise_mps
+        self._out = out
+        self._k = 0
 
-    def _update_pos(self, cols: slice, meas: np.ndarray, r: np.ndarray | float) -> None:
-        """Position measurement of the axes ``cols`` for every aircraft (variance ``r``)."""
-        assert self.x is not None
-        p11, p12, p22 = self.p11[cols], self.p12[cols], self.p22[cols]
+    def _predict_cov(self, dt: float) -> None:
+        """Propagate the shared covariance over ``dt`` [s] (as :meth:`AxisKF.predict`)."""
+        dt2 = dt * dt
+        q = self.q
+        c11, c12, c22 = self.p11, self.p12, self.p22
+        for i in range(3):
+            p11, p12, p22 = c11[i], c12[i], c22[i]
+            c11[i] = p11 + 2.0 * dt * p12 + dt2 * p22 + 0.25 * q * dt2 * dt2
+            c12[i] = p12 + dt * p22 + 0.5 * q * dt2 * dt
+            c22[i] = p22 + q * dt2
+
+    def _gain_pos(self, i: int, r: float) -> tuple[float, float]:
+        """Gains ``(k_p, k_v)`` of a position measurement (variance ``r`` [m^2]) of axis ``i``;
+        updates the covariance (as :meth:`AxisKF.update_position`)."""
+        p11, p12, p22 = self.p11[i], self.p12[i], self.p22[i]
         s = p11 + r
         k1, k2 = p11 / s, p12 / s
-        y = meas - self.x[:, cols]
-        self.x[:, cols] += k1 * y
-        self.v[:, cols] += k2 * y
-        self.p11[cols], self.p12[cols], self.p22[cols] = (1.0 - k1) * p11, (1.0 - k1) * p12, p22 - k2 * p12
+        self.p11[i], self.p12[i], self.p22[i] = (1.0 - k1) * p11, (1.0 - k1) * p12, p22 - k2 * p12
+        return k1, k2
 
-    def _update_vel(self, meas: np.ndarray, r: float) -> None:
-        assert self.x is not None
-        p11, p12, p22 = self.p11, self.p12, self.p22
+    def _gain_vel(self, i: int, r: float) -> tuple[float, float]:
+        """Gains ``(k_p, k_v)`` of a velocity measurement (variance ``r`` [m^2/s^2]) of axis
+        ``i``; updates the covariance (as :meth:`AxisKF.update_velocity`)."""
+        p11, p12, p22 = self.p11[i], self.p12[i], self.p22[i]
         s = p22 + r
         k1, k2 = p12 / s, p22 / s
-        y = meas - self.v
-        self.x += k1 * y
-        self.v += k2 * y
-        self.p11, self.p12, self.p22 = p11 - k1 * p12, (1.0 - k2) * p12, (1.0 - k2) * p22
+        self.p11[i], self.p12[i], self.p22[i] = p11 - k1 * p12, (1.0 - k2) * p12, (1.0 - k2) * p22
+        return k1, k2
 
-    def estimates(self, truths: Mapping[int, UAVState], t_s: float) -> dict[int, UAVState]:
+    def _gm_step(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(phi, q)`` of the baro bias and AHRS errors over ``dt`` [s] (cached: dt is fixed)."""
+        if dt != self._dt:
+            p = self.params
+            self._dt = dt
+            pb, qb = gm_coefficients(p.baro_bias_sigma_m, p.baro_bias_tau_s, dt)
+            pa, _ = gm_coefficients(1.0, p.ahrs_tau_s, dt)
+            qa = self.sig_att * math.sqrt(max(0.0, 1.0 - pa * pa))
+            self._gm_coef = (np.array([pb, pa, pa, pa]), np.concatenate(([qb], qa)))
+        return self._gm_coef
+
+    def _filter(self, pos: np.ndarray, vel: np.ndarray, t_s: float, k: int) -> None:
+        """Tick ``k`` of the block: predict, baro and GNSS updates of every aircraft into fresh
+        ``self.x``, ``self.v`` (the rows handed out last tick stay as they were)."""
         p = self.params
-        sts = [truths[u] for u in self.ids]
-        pos = np.array([s.pos_enu_m for s in sts], dtype=float).reshape(-1, 3)
-        vel = np.array([s.vel_enu_mps for s in sts], dtype=float).reshape(-1, 3)
-        if self.x is None:  # start from a fix of each receiver: truth + its bias
-            self.x = pos + self.gnss_bias
-            self.v = vel.copy()
-        else:  # fresh arrays every tick: the rows handed out last tick stay as they were
-            self.x = self.x.copy()
-            self.v = self.v.copy()
         dt = 0.0 if self.t_prev is None else t_s - self.t_prev
         self.t_prev = t_s
-        z = self._draws()
-        acc = self.acc_bias + z[:, 0:3] * p.imu_accel_noise_mps2
+        acc = self._acc[:, k]
         if self.v_prev is not None and dt > 0.0:
             acc = acc + (vel - self.v_prev) / dt
         self.v_prev = vel
+        if self.x is None:  # start from a fix of each receiver: truth + its bias
+            x, v = pos + self.gnss_bias, vel.copy()
+        elif dt > 0.0:
+            x = self.x + (self.v * dt + 0.5 * acc * (dt * dt))
+            v = self.v + acc * dt
+        else:
+            x, v = self.x.copy(), self.v.copy()
         if dt > 0.0:
-            if dt != self._dt:
-                self._dt = dt
-                pb, qb = gm_coefficients(p.baro_bias_sigma_m, p.baro_bias_tau_s, dt)
-                pa, _ = gm_coefficients(1.0, p.ahrs_tau_s, dt)
-                self._gm_tick = (pb, qb, pa, self.sig_att * math.sqrt(max(0.0, 1.0 - pa * pa)))
-            pb, qb, pa, qa = self._gm_tick
-            dt2 = dt * dt
-            self.x += self.v * dt + 0.5 * acc * dt2
-            self.v += acc * dt
-            q = self.q
-            p11, p12, p22 = self.p11, self.p12, self.p22
-            self.p11 = p11 + 2.0 * dt * p12 + dt2 * p22 + 0.25 * q * dt2 * dt2
-            self.p12 = p12 + dt * p22 + 0.5 * q * dt2 * dt
-            self.p22 = p22 + q * dt2
-            self.baro_bias = pb * self.baro_bias + qb * z[:, 3]
-            self.att_err = pa * self.att_err + qa * z[:, 4:7]
-            baro = pos[:, 2:3] + (self.baro_bias + z[:, 7] * p.baro_noise_m)[:, None]
-            self._update_pos(slice(2, 3), baro, self.r_baro)
+            self._predict_cov(dt)
+            phi, q = self._gm_step(dt)
+            self.gm = gm = phi * self.gm + q * self._z[:, k, 3:7]
+            k1, k2 = self._gain_pos(2, self.r_baro)
+            xz, vz = x[:, 2], v[:, 2]  # views: the updates below write into x and v
+            y = pos[:, 2] + (gm[:, 0] + self._baro[:, k]) - xz
+            xz += k1 * y
+            vz += k2 * y
         eps = 1e-9
         if t_s + eps >= self.next_fix_s:
             self.next_fix_s += self.period_s
-            phi, q1 = self.gnss_gm
-            self.gnss_bias = phi * self.gnss_bias + q1 * self.sig_gnss_bias * z[:, 8:11]
+            phi_g, q_g = self._gnss_step
+            z = self._z[:, k]
+            self.gnss_bias = phi_g * self.gnss_bias + q_g * z[:, 8:11]
             fp = pos + self.gnss_bias + z[:, 11:14] * self.sig_pos
             fv = vel + z[:, 14:17] * p.gnss_vel_noise_mps
             self.pending.append((t_s + p.gnss_latency_s, t_s, fp, fv))
         if self.pending and self.pending[0][0] <= t_s + eps:
             _, t_valid, fp, fv = self.pending.popleft()
-            self._update_pos(slice(0, 3), fp + self.v * (t_s - t_valid), self.r_pos)
-            self._update_vel(fv, self.r_vel)
+            kp = [self._gain_pos(i, self.r_pos[i]) for i in range(3)]
+            y = fp + v * (t_s - t_valid) - x  # the old fix propagated to now with the estimate
+            x += np.array([g[0] for g in kp]) * y
+            v += np.array([g[1] for g in kp]) * y
+            kv = [self._gain_vel(i, self.r_vel) for i in range(3)]
+            y = fv - v
+            x += np.array([g[0] for g in kv]) * y
+            v += np.array([g[1] for g in kv]) * y
+        self.x, self.v = x, v
+
+    def estimates(self, truths: Mapping[int, UAVState], t_s: float) -> dict[int, UAVState]:
+        ids = self.ids
+        n = len(ids)
+        if n == 0:
+            return dict(truths)
+        sts = [truths[u] for u in ids]
+        pv = np.concatenate([s.pos_enu_m for s in sts] + [s.vel_enu_mps for s in sts], dtype=float)
+        pos, vel = pv.reshape(2, n, 3)
+        if self._k >= _BLOCK:
+            self._refill()
+        k = self._k
+        self._k += 1
+        self._filter(pos, vel, t_s, k)
         x, v = self.x, self.v
+        assert x is not None
         err = x - pos
-        alive = np.array([s.status == "ok" for s in sts])
-        self.err2_h += np.where(alive, err[:, 0] ** 2 + err[:, 1] ** 2, 0.0)
-        self.err2_v += np.where(alive, err[:, 2] ** 2, 0.0)
-        self.n_err += alive
-        att = self.att_err.tolist()
-        dz = err[:, 2].tolist()
-        course = np.arctan2(v[:, 1], v[:, 0]).tolist()
-        gs = np.hypot(v[:, 0], v[:, 1]).tolist()
-        wp = (self.pitot_bias + z[:, 17] * p.pitot_noise_mps).tolist()
-        rates = (z[:, 18:21] * p.ahrs_rate_noise_rps).tolist()
+        statuses = [s.status for s in sts]
+        if statuses.count("ok") == n:  # every aircraft flies: no mask
+            e2 = err * err
+            self.err2_h += e2[:, 0] + e2[:, 1]
+            self.err2_v += e2[:, 2]
+            self.n_err += 1
+        else:
+            alive = np.array([s == "ok" for s in statuses])
+            self.err2_h += np.where(alive, err[:, 0] ** 2 + err[:, 1] ** 2, 0.0)
+            self.err2_v += np.where(alive, err[:, 2] ** 2, 0.0)
+            self.n_err += alive
+        o = self._out[:, k]  # this tick's columns (see _refill), one tolist for them all
+        o[:, 0:3] = self.gm[:, 1:4]
+        o[:, 6] = err[:, 2]
+        vx, vy = v[:, 0], v[:, 1]
+        np.arctan2(vy, vx, out=o[:, 7])
+        np.hypot(vx, vy, out=o[:, 8])
         out: dict[int, UAVState] = {}
         two_pi, pi = 2.0 * math.pi, math.pi
-        for i, (uid, s) in enumerate(zip(self.ids, sts)):
+        new = object.__new__
+        for uid, s, xi, vi, (e0, e1, e2, r0, r1, r2, dzi, ci, gi, wi) in zip(ids, sts, x, v, o.tolist()):
             if s.status != "ok":
                 out[uid] = s
                 continue
-            e, r = att[i], rates[i]
-            est = object.__new__(UAVState)  # a shallow copy without re-running __init__
-            d = est.__dict__
-            d.update(s.__dict__)
-            d["pos_enu_m"] = x[i]
-            d["vel_enu_mps"] = v[i]
-            d["alt_msl_m"] = s.alt_msl_m + dz[i]
-            d["alt_agl_m"] = s.alt_agl_m + dz[i]
-            d["roll_rad"] = s.roll_rad + e[0]
-            d["pitch_rad"] = s.pitch_rad + e[1]
-            d["yaw_rad"] = (s.yaw_rad + e[2] + pi) % two_pi - pi
-            d["course_rad"] = course[i]
-            d["groundspeed_mps"] = gs[i]
-            a = s.airspeed_mps + wp[i]
+            # A shallow copy without re-running __init__: the truth's dict copied and the
+            # believed fields overwritten (a third cheaper than filling the new object's own dict).
+            sd = s.__dict__
+            d = sd.copy()
+            d["pos_enu_m"] = xi
+            d["vel_enu_mps"] = vi
+            d["alt_msl_m"] = sd["alt_msl_m"] + dzi
+            d["alt_agl_m"] = sd["alt_agl_m"] + dzi
+            d["roll_rad"] = sd["roll_rad"] + e0
+            d["pitch_rad"] = sd["pitch_rad"] + e1
+            d["yaw_rad"] = (sd["yaw_rad"] + e2 + pi) % two_pi - pi
+            d["course_rad"] = ci
+            d["groundspeed_mps"] = gi
+            a = sd["airspeed_mps"] + wi
             d["airspeed_mps"] = a if a > 0.0 else 0.0
-            d["p_rps"] = s.p_rps + r[0]
-            d["q_rps"] = s.q_rps + r[1]
-            d["r_rps"] = s.r_rps + r[2]
+            d["p_rps"] = sd["p_rps"] + r0
+            d["q_rps"] = sd["q_rps"] + r1
+            d["r_rps"] = sd["r_rps"] + r2
+            est = new(UAVState)
+            est.__dict__ = d
             out[uid] = est
-        for uid, st in truths.items():
-            out.setdefault(uid, st)
+        if len(out) != len(truths):  # aircraft the navigator does not know fly on the truth
+            for uid, st in truths.items():
+                out.setdefault(uid, st)
         return out
 
     def error_rms(self) -> dict[int, dict[str, float | int | None]]:
