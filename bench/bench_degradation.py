@@ -20,7 +20,7 @@ Part 2, the throughput cost of sensors + links for 32 aircraft: the fleet loop o
 ``[sensors]`` / ``[datalink]`` and (b) with tactical sensors and a datalink (10 Hz
 broadcast of each UAV's navigation estimate to the 31 others, 10 % loss, 200 ms latency),
 ticks alternated in one process. Prints ``throughput ratio b/a : X`` and ``overhead +X %``
-(goal <= 10 %). Run::
+(goal <= 10 %) from the wall clock, then the same from this thread's CPU time. Run::
 
     python bench/bench_degradation.py [--formation-s 850] [--raid-s 220] [--sim-s 60] [--skip-table]
 """
@@ -127,7 +127,7 @@ def throughput(sim_s: float) -> None:
     raw_b = {**raw_a, "sensors": {"profile": "tactical"}, "datalink": {"loss_rate": 0.1, "latency_s": 0.2}}
     a = _side(raw_a, "bench32.toml")
     b = _side(raw_b, "bench32_links.toml")
-    wall, steps = alternate(a, b, _tick, sim_s)
+    wall, cpu, steps = alternate(a, b, _tick, sim_s)
     link = b[3]
     print(
         f"32 aircraft, {sim_s:.0f} s sim, ticks alternated; link: {link.summary()['messages_sent']} messages"
@@ -136,6 +136,9 @@ def throughput(sim_s: float) -> None:
     print(f"(b) tactical sensors + link   : {steps / wall[1]:12,.0f} steps/s")
     print(f"throughput ratio b/a : {wall[0] / wall[1]:.3f}")
     print(f"overhead +{100.0 * (wall[1] / wall[0] - 1.0):.1f} %   (goal <= 10 %)")
+    print(
+        f"from CPU time: ratio b/a {cpu[0] / cpu[1]:.3f}, overhead +{100.0 * (cpu[1] / cpu[0] - 1.0):.1f} %"
+    )
 
 
 def main() -> None:

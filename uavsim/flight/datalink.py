@@ -85,6 +85,7 @@ class _Batch:
     payloads: list[Any]
     receivers: list[int]
     heard: np.ndarray  # bool, (len(senders), len(receivers))
+    n_heard: int  # its True count: the messages this batch delivers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -245,30 +246,37 @@ class Datalink:
             if mask is None:
                 mask = self._off_diag[n] = ~np.eye(n, dtype=bool)
             up = mask.copy()
+            n_up = n * (n - 1)  # (sender, receiver) pairs still up
         else:
             src = np.array([rows[k] for k in talk])
             up = np.repeat(~down[None, :], m, axis=0)
             up[np.arange(m), src] = False  # not to itself
             counts["lost_outage"] += int(np.count_nonzero(down)) * m
+            n_up = int(np.count_nonzero(up))
         if not math.isinf(self._range):
             p = pos()
             d = p[None, :, :] - p[src][:, None, :]
             far = up & (np.einsum("kij,kij->ki", d, d) > self._range**2)
-            counts["lost_range"] += int(np.count_nonzero(far))
+            n_far = int(np.count_nonzero(far))
+            counts["lost_range"] += n_far
+            n_up -= n_far
             up &= ~far
         if self.spec.loss_rate > 0.0:
             # One draw per (sender, receiver) pair, in id order, whatever else happens:
             # one (senders, n) block is the same stream as a row per sender in turn.
-            kept = self._rng.random((m, n)) >= self.spec.loss_rate
-            before = int(np.count_nonzero(up))
-            up &= kept
-            counts["lost_random"] += before - int(np.count_nonzero(up))
-        anyone = up.any(axis=1)
-        if anyone.all():  # the usual case: every sender reaches someone
+            up &= self._rng.random((m, n)) >= self.spec.loss_rate
+            before, n_up = n_up, int(np.count_nonzero(up))
+            counts["lost_random"] += before - n_up
+        if n_up == 0:
+            return
+        # The state topic takes the whole block (its receivers' arrays are written where
+        # heard: a sender nobody heard writes nothing); other topics keep the senders heard.
+        anyone = None if topic == "state" else up.any(axis=1)
+        if anyone is None or anyone.all():
             snd = senders if m == len(senders) else [senders[k] for k in talk]
             pay = payloads if m == len(senders) else [payloads[k] for k in talk]
-            self._queue.append(_Batch(t_s + self.spec.latency_s, t_s, topic, snd, pay, ids, up))
-        elif anyone.any():
+            self._queue.append(_Batch(t_s + self.spec.latency_s, t_s, topic, snd, pay, ids, up, n_up))
+        else:
             sel = np.flatnonzero(anyone).tolist()
             self._queue.append(
                 _Batch(
@@ -279,6 +287,7 @@ class Datalink:
                     [payloads[talk[k]] for k in sel],
                     ids,
                     up[sel],
+                    n_up,
                 )
             )
 
@@ -286,7 +295,7 @@ class Datalink:
         q = self._queue
         while q and q[0].t_deliver_s <= t_s + 1e-9:
             b = q.popleft()
-            n = int(np.count_nonzero(b.heard))
+            n = b.n_heard
             if b.topic == "state":
                 self._store_states(b, t_s)
             else:
