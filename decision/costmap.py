@@ -47,6 +47,16 @@ from .threats import ThreatField
 GRID_STRETCH_8 = 1.0 / math.cos(math.radians(22.5))
 _NOFLY_PENALTY = 50.0
 _OFFSETS = ((1, 0), (0, 1), (1, 1), (1, -1))
+#: the 8 neighbours of a node in ascending index order (node k = i * ny + j, ny >= 3)
+_NB_DI = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+_NB_DJ = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+#: the neighbours' edge lengths in grid spacings, each the length :meth:`CostGrid._edges` gives
+#: the edge's canonical offset (hypot ignores signs)
+_NB_LEN = np.hypot(np.abs(_NB_DI), np.abs(_NB_DJ))
+#: the neighbour columns in the order the full edge list meets an edge at a node: the
+#: canonical offsets with the node as tail, then as head (the order ties between exits are
+#: broken in)
+_NB_EXIT_ORDER = np.array([6, 4, 7, 5, 1, 3, 0, 2])
 #: a point: a sequence of floats or an array, ENU [m]
 Point = Sequence[float] | np.ndarray
 
@@ -304,34 +314,38 @@ class CostGrid:
             C.append(c)
         return np.concatenate(A), np.concatenate(B), np.concatenate(C)
 
-    def _edges_at(self, nodes: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The ``"guide"`` / ``"hard"`` edges with an end in ``nodes``: the same ``(a, b, cost)``
-        triples, same arithmetic and order, as the subset of :meth:`_edges` that touches
-        ``nodes``, without building every edge of the map."""
-        nx, ny = self.nx, self.ny
-        n = nx * ny
-        di = np.array([o[0] for o in _OFFSETS])
-        dj = np.array([o[1] for o in _OFFSETS])
+    def _neighbour_edges(self, nodes: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``"guide"`` / ``"hard"`` edges of ``nodes`` to their 8 neighbours, as (k, 8) arrays.
+
+        Columns are the neighbours in ascending index order (``_NB_DI`` / ``_NB_DJ``); each cost
+        is the one :meth:`_edges` gives that edge (the same arithmetic: the length of the
+        canonical offset, the mean of the two end densities, x50 at a no-fly end in
+        ``"guide"``), so the repair sees the grid's own edges without building all of them.
+
+        Returns
+        -------
+        nb : ndarray of int, (k, 8)
+            Neighbour index (meaningless where ``ok`` is False).
+        cost : ndarray, (k, 8)
+            Edge cost [1].
+        ok : ndarray of bool, (k, 8)
+            The edge exists (inside the grid; in ``"hard"`` mode no end is no-fly).
+        """
+        ny = self.ny
         i, j = (nodes // ny)[:, None], (nodes % ny)[:, None]
-        # tails ``a`` of each offset's edges at the nodes (node = a, or node = b), flagged on
-        # (offset, a): flatnonzero lists them offset by offset, tails in index order
-        tail = np.zeros(len(_OFFSETS) * n, dtype=bool)
-        off = np.arange(len(_OFFSETS)) * n
-        fwd = (i + di < nx) & (j + dj >= 0) & (j + dj < ny)
-        bwd = (i - di >= 0) & (j - dj >= 0) & (j - dj < ny)
-        node = nodes[:, None] + off
-        step = di * ny + dj
-        tail[(node)[fwd]] = True
-        tail[(node - step)[bwd]] = True
-        key = np.flatnonzero(tail)
-        o, a = key // n, key % n
-        b = a + step[o]
-        length = (self.spacing_m * np.hypot(di, dj))[o]
-        c = length * (self.w_len + self.w_threat * (0.5 * (self.rho[a] + self.rho[b])))
-        bad = self.blocked[a] | self.blocked[b]
+        ii, jj = i + _NB_DI, j + _NB_DJ
+        ok = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < ny)
+        nb = np.where(ok, nodes[:, None] + (_NB_DI * ny + _NB_DJ), 0)
+        rho = self.rho
+        cost = (
+            _NB_LEN * self.spacing_m * (self.w_len + self.w_threat * (0.5 * (rho[nodes][:, None] + rho[nb])))
+        )
+        bad = self.blocked[nodes][:, None] | self.blocked[nb]
         if mode == "guide":
-            return a, b, np.where(bad, c * _NOFLY_PENALTY, c)
-        return a[~bad], b[~bad], c[~bad]
+            cost = np.where(bad, cost * _NOFLY_PENALTY, cost)
+        else:
+            ok &= ~bad
+        return nb, cost, ok
 
     def cost_to_go(self, goals: Sequence[tuple[Point, float]], mode: str = "guide") -> np.ndarray:
         """Grid cost-to-go to the cheapest of several goals (scipy csgraph Dijkstra).
@@ -551,7 +565,6 @@ def repair_cost_to_go(
     n_solved : int
         Nodes solved again (0: nothing the field depends on changed).
     """
-    from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
     if (old.nx, old.ny, old.bounds, old.spacing_m) != (new.nx, new.ny, new.bounds, new.spacing_m):
@@ -579,40 +592,13 @@ def repair_cost_to_go(
     k = int(aff.sum())
     if k == 0:
         return val.reshape(new.nx, new.ny), succ, 0
-    if mode == "lower":
-        a, b, c = new._edges(mode)
-        fa, fb = aff[a], aff[b]
-        touch = fa | fb
-        a, b, c, fa, fb = a[touch], b[touch], c[touch], fa[touch], fb[touch]
-    else:
-        # only the edges at affected nodes, costed as the grid's own edges are (building
-        # every edge of the map was a third of a repair)
-        a, b, c = new._edges_at(np.flatnonzero(aff), mode)
-        fa, fb = aff[a], aff[b]
-    # directed view u -> w of the edges that touch the affected set
-    u = np.concatenate([a, b])
-    w = np.concatenate([b, a])
-    cc = np.concatenate([c, c])
-    fu, fw = np.concatenate([fa, fb]), np.concatenate([fb, fa])
-    inner = fu & fw
-    bnd = fu & ~fw & np.isfinite(val[w])
+    nodes = np.flatnonzero(aff)
     loc = np.full(n, -1)
-    nodes = np.nonzero(aff)[0]
     loc[nodes] = np.arange(k)
-    # best exit of each affected node into the unaffected part
-    bu, bw, bcost = u[bnd], w[bnd], cc[bnd] + val[w[bnd]]
-    order = np.lexsort((bcost, bu))
-    bu, bw, bcost = bu[order], bw[order], bcost[order]
-    first = np.r_[True, bu[1:] != bu[:-1]] if bu.size else np.zeros(0, bool)
-    su, sw, sc = bu[first], bw[first], bcost[first]
-    rows = np.concatenate([loc[w[inner]], np.full(su.size, k)])
-    cols = np.concatenate([loc[u[inner]], loc[su]])
-    data = np.concatenate([cc[inner], sc])
-    # CSR built directly, rows and columns sorted (what coo -> csr gives: no duplicates here)
-    order = np.argsort(rows * (k + 1) + cols)  # (row, column) keys are unique
-    indptr = np.zeros(k + 2, dtype=np.int64)
-    np.cumsum(np.bincount(rows, minlength=k + 1), out=indptr[1:])
-    graph = csr_matrix((data[order], cols[order], indptr), shape=(k + 1, k + 1))
+    if mode == "lower" or new.ny < 3:
+        su, sw, graph = _local_graph_edges(new, aff, nodes, loc, val, mode)
+    else:
+        su, sw, graph = _local_graph_nb(new, aff, nodes, loc, val, mode)
     dist, pred = dijkstra(graph, indices=k, return_predecessors=True)
     val[nodes] = dist[:k]
     exit_of = np.full(k, -1)
@@ -622,6 +608,81 @@ def repair_cost_to_go(
     new_succ[~np.isfinite(dist[:k])] = -1
     succ[nodes] = new_succ
     return val.reshape(new.nx, new.ny), succ, k
+
+
+def _local_graph_edges(
+    new: CostGrid, aff: np.ndarray, nodes: np.ndarray, loc: np.ndarray, val: np.ndarray, mode: str
+) -> tuple[np.ndarray, np.ndarray, Any]:
+    """:func:`repair_cost_to_go`'s subgraph from the grid's edge list (any mode, any grid):
+    the affected nodes' edges among themselves plus a virtual source (row ``k``) joined to
+    every affected node with an exit into the unaffected part at its best exit's
+    ``c(u, w) + ctg(w)``. Returns the exit nodes ``su`` (ascending), their exits ``sw`` and
+    the CSR graph (rows and columns sorted)."""
+    from scipy.sparse import csr_matrix
+
+    k = nodes.size
+    a, b, c = new._edges(mode)
+    fa, fb = aff[a], aff[b]
+    touch = fa | fb
+    a, b, c, fa, fb = a[touch], b[touch], c[touch], fa[touch], fb[touch]
+    # directed view u -> w of the edges that touch the affected set
+    u = np.concatenate([a, b])
+    w = np.concatenate([b, a])
+    cc = np.concatenate([c, c])
+    fu, fw = np.concatenate([fa, fb]), np.concatenate([fb, fa])
+    inner = fu & fw
+    bnd = fu & ~fw & np.isfinite(val[w])
+    # best exit of each affected node into the unaffected part
+    bu, bw, bcost = u[bnd], w[bnd], cc[bnd] + val[w[bnd]]
+    order = np.lexsort((bcost, bu))
+    bu, bw, bcost = bu[order], bw[order], bcost[order]
+    first = np.r_[True, bu[1:] != bu[:-1]] if bu.size else np.zeros(0, bool)
+    su, sw, sc = bu[first], bw[first], bcost[first]
+    rows = np.concatenate([loc[w[inner]], np.full(su.size, k)])
+    cols = np.concatenate([loc[u[inner]], loc[su]])
+    data = np.concatenate([cc[inner], sc])
+    order = np.argsort(rows * (k + 1) + cols)  # (row, column) keys are unique
+    indptr = np.zeros(k + 2, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=k + 1), out=indptr[1:])
+    return su, sw, csr_matrix((data[order], cols[order], indptr), shape=(k + 1, k + 1))
+
+
+def _local_graph_nb(
+    new: CostGrid, aff: np.ndarray, nodes: np.ndarray, loc: np.ndarray, val: np.ndarray, mode: str
+) -> tuple[np.ndarray, np.ndarray, Any]:
+    """:func:`_local_graph_edges` for ``"guide"`` / ``"hard"`` on a grid with ``ny >= 3``, from
+    the affected nodes' 8 neighbours (:meth:`CostGrid._neighbour_edges`) instead of the edge
+    list: the same graph, entry for entry and in the same order, and the same exits.
+
+    A node's neighbours in ascending index order are its CSR row already sorted (``loc`` is
+    increasing), so no sort is needed; an exit tie is broken as the edge list's stable sort
+    breaks it (``_NB_EXIT_ORDER``)."""
+    from scipy.sparse import csr_matrix
+
+    k = nodes.size
+    nb, cost, ok = new._neighbour_edges(nodes, mode)
+    to_aff = aff[nb]
+    inner = ok & to_aff
+    # exits into the unaffected part (only the rows at the affected set's edge have any):
+    # c(u, w) + ctg(w), the first minimum in the edge list's order
+    rb = np.flatnonzero(np.any(ok & ~to_aff, axis=1))
+    nbb = nb[rb][:, _NB_EXIT_ORDER]
+    vb = val[nbb]
+    ex = (ok[rb] & ~to_aff[rb])[:, _NB_EXIT_ORDER] & np.isfinite(vb)
+    bcost = np.where(ex, cost[rb][:, _NB_EXIT_ORDER] + vb, np.inf)
+    best = np.argmin(bcost, axis=1)
+    has = np.any(ex, axis=1)
+    su_loc = rb[has]
+    sw = nbb[has, best[has]]
+    sc = bcost[has, best[has]]
+    counts = np.empty(k + 1, dtype=np.int64)
+    counts[:k] = inner.sum(axis=1)
+    counts[k] = su_loc.size
+    indptr = np.zeros(k + 2, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    indices = np.concatenate([loc[nb[inner]], su_loc])
+    data = np.concatenate([cost[inner], sc])
+    return nodes[su_loc], sw, csr_matrix((data, indices, indptr), shape=(k + 1, k + 1))
 
 
 def tree_path(grid: CostGrid, succ: np.ndarray, p: Point) -> np.ndarray:

@@ -1047,10 +1047,27 @@ def _make_route(
     reuse: str,
     cache=None,
 ) -> Route:
-    cost, length, high, expo, _ = ctx.legs(W[:-1], W[1:], exact=True)
+    return _make_route_hits(
+        ctx, W, psi0, psi_goal, partial=partial, expansions=expansions, reuse=reuse, cache=cache
+    )[0]
+
+
+def _make_route_hits(
+    ctx: _Ctx,
+    W: np.ndarray,
+    psi0: float,
+    psi_goal: float | None,
+    *,
+    partial: bool,
+    expansions: int,
+    reuse: str,
+    cache=None,
+) -> tuple[Route, np.ndarray]:
+    """:func:`_make_route` and the no-fly hits of its legs (the exact evaluation tests them)."""
+    cost, length, high, expo, hit = ctx.legs(W[:-1], W[1:], exact=True)
     L = float(length.sum())
     X = float(expo.sum())
-    return Route(
+    route = Route(
         W.copy(),
         length,
         expo,
@@ -1066,6 +1083,7 @@ def _make_route(
         reuse,
         cache,
     )
+    return route, hit
 
 
 def _box(start, goal, cfg: PlannerConfig, extra: Sequence[np.ndarray] = ()):
@@ -1384,7 +1402,18 @@ def replan(
     # the leg costs steer the repair only (the result is re-evaluated exactly); they are
     # compared with the old route's exact exposures only when no old field is known
     exact = previous_field is None and oc is None
-    cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=exact)
+    cost: np.ndarray | None = None
+    if exact:
+        cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=True)
+    else:
+        # the old legs' costs on the new field are needed only by a repair, and by the grid
+        # repair only past its rejoin points: it integrates them with its rejoin tests (one
+        # integration call less; the same numbers, segment costs do not depend on the batch).
+        # Here only the lengths (segment_costs' arithmetic) and the no-fly hits.
+        dr = rem[1:] - rem[:-1]
+        dx, dy, dz = dr[:, 0], dr[:, 1], dr[:, 2]
+        length = np.sqrt((dx * dx + dy * dy) + dz * dz)
+        hit = field.segments_hit_no_fly(rem[:-1], rem[1:])
     d0 = rem[1] - rem[0]
     heading_ok = bool(_turn_ok(heading_rad, math.atan2(d0[1], d0[0]), limits.max_turn_rad))
     partial = bool(length[0] < limits.min_leg_m - 1e-6)
@@ -1528,6 +1557,8 @@ def replan(
             raise Unreachable("current heading incompatible with the old route")
         if not arcs:
             raise Unreachable("old route too long for the remaining budget")
+        if cost is None:
+            cost = ctx.legs(rem[:-1], rem[1:])[0]
         leg_psi = np.arctan2(rem[1:, 1] - rem[:-1, 1], rem[1:, 0] - rem[:-1, 0])
         margin = config.replan_margin_legs * config.leg_m
         # detour start X: a point on the route one leg before the first worse sample;
@@ -1653,7 +1684,7 @@ def _grid_repair(
     ctx: _Ctx,
     heur: _GridHeuristic,
     rem: np.ndarray,
-    cost: np.ndarray,
+    cost: np.ndarray | None,
     length: np.ndarray,
     cum: np.ndarray,
     heading_rad: float,
@@ -1695,6 +1726,8 @@ def _grid_repair(
         rise = hw - old_heur.many(rem)
         bad = np.nonzero(rise - rise[0] > _REPLAN_RISE_TOL * hw[0])[0]
     else:
+        if cost is None:
+            cost = ctx.legs(rem[:-1], rem[1:])[0]
         cc = np.concatenate([[0.0], np.cumsum(cost)])
         bad = np.nonzero(cc + hw > (1.0 + cfg.replan_consistency) * hw[0])[0]
     if bad.size:
@@ -1718,7 +1751,11 @@ def _grid_repair(
     psi_o = [float(leg_psi[j]) if j < leg_psi.size else psi_goal for j in js]
     psi_free = np.array([v is None for v in psi_o])
     psi_o_arr = np.array([0.0 if v is None else v for v in psi_o])
-    suffix = np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
+    # cost of the old route from each rejoin point on: the legs from the first one on are
+    # integrated with the first rejoin tests when not known (a reversed cumsum of the tail
+    # legs gives the same sums as of all legs)
+    j_lo = int(J[0])
+    suffix = None if cost is None else np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
     gp = tree_path(grid, heur.succ, x_pos)
     sg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gp, axis=0), axis=1))]).tolist()
     gx, gy = gp[:, 0].tolist(), gp[:, 1].tolist()
@@ -1824,7 +1861,16 @@ def _grid_repair(
         if tests:
             A = np.concatenate([np.repeat(steps[q][1][None, :], cand.size + 1, axis=0) for q, cand in tests])
             B = np.concatenate([np.vstack([rem[J[cand]], steps[q][3][None, :]]) for q, cand in tests])
-            c_all, _, _, _, hit_all = ctx.legs(A, B)
+            if suffix is None:
+                n_ab = A.shape[0]
+                c_all, _, _, _, hit_all = ctx.legs(
+                    np.concatenate([A, rem[j_lo:-1]]), np.concatenate([B, rem[j_lo + 1 :]])
+                )
+                tail = c_all[n_ab:]
+                suffix = np.concatenate([np.cumsum(tail[::-1])[::-1], [0.0]])[J - j_lo]
+                c_all = c_all[:n_ab]
+            else:
+                c_all, _, _, _, hit_all = ctx.legs(A, B)
             h_nxt = heur.many(np.array([steps[q][3] for q, _ in tests]))
             o = 0
             for r, (q, cand) in enumerate(tests):
@@ -1844,9 +1890,9 @@ def _grid_repair(
             return None
     if joined is None:
         return None
-    P_ = np.array(pts)
-    if len(pts) > 1 and np.any(ctx.field.segments_hit_no_fly(P_[:-1], P_[1:])):
-        return None  # the pursuit cut a no-fly corner: the search goes round it
+    # no pursuit leg enters a no-fly zone: each one whose box meets a zone's box was chosen
+    # from the fan's legs that the exact test found clear, and the others cannot touch a zone
+    # (the exact test starts from the same box test); the route is re-checked whole below
     j = int(J[joined])
     detour = np.vstack([np.array(pts), rem[j][None, :]])
     detour = detour[_simplify(detour[:, :2], _SIMPLIFY_TOL * leg)]
@@ -1856,7 +1902,7 @@ def _grid_repair(
     if cfg.refine:
         detour = _refine(ctx, detour, x_psi, psi_o[joined], free, leg / 4.0, leg / 8.0, max_sweeps=1)
     W = np.vstack([prefix, detour, rem[j + 1 :]]) if prefix.size else np.vstack([detour, rem[j + 1 :]])
-    route = _make_route(
+    route, hit = _make_route_hits(
         ctx,
         W,
         heading_rad,
@@ -1870,7 +1916,7 @@ def _grid_repair(
     if (
         route.total_cost <= (1.0 + cfg.replan_accept) * est
         and route.length_m <= budget + 1e-6
-        and not route_violations(route, ctx.field, replace(lim, max_route_m=budget))
+        and not _route_violations(route, ctx.field, replace(lim, max_route_m=budget), hit)
     ):
         return route
 
@@ -1893,6 +1939,14 @@ def route_violations(route: Route, field: ThreatField, limits: PlatformLimits) -
     -------
     list of str
     """
+    return _route_violations(route, field, limits)
+
+
+def _route_violations(
+    route: Route, field: ThreatField, limits: PlatformLimits, hit: np.ndarray | None = None
+) -> list[str]:
+    """:func:`route_violations`; ``hit`` are the legs' no-fly hits when already known (the
+    exact evaluation of the route tested them)."""
     W = np.asarray(route.waypoints, dtype=float)
     out: list[str] = []
     d = np.diff(W, axis=0)
@@ -1919,6 +1973,6 @@ def route_violations(route: Route, field: ThreatField, limits: PlatformLimits) -
         out.append("a waypoint is outside the altitude band")
     if L.sum() > limits.max_route_m + 1e-6:
         out.append(f"route length {L.sum():.0f} m > max {limits.max_route_m:.0f} m")
-    if np.any(field.segments_hit_no_fly(W[:-1], W[1:])):
+    if np.any(field.segments_hit_no_fly(W[:-1], W[1:]) if hit is None else hit):
         out.append("a leg enters a no-fly zone")
     return out
