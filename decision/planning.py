@@ -902,19 +902,21 @@ def _smooth_pairs(
     C = np.full((K, K), math.inf)
     C[ia, ja] = c
     cum = np.concatenate([[0.0], np.cumsum(C[np.arange(K - 1), np.arange(1, K)])])
+    # the tests that do not depend on the heading into i, for every (i, j) at once (the same
+    # elementwise arithmetic): the turn at j onto the next leg, and no dearer than the sub-path
+    jj = np.arange(K)
+    nxt = np.where(jj < K - 1, leg_psi[np.minimum(jj, K - 2)], psi_ij if psi_out is None else psi_out)
+    with np.errstate(invalid="ignore"):  # inf - inf past an infeasible leg: nan, never <=
+        fixed = _turn_ok(psi_ij, nxt, lim.max_turn_rad) & (C <= cum[None, :] - cum[:, None] + 1e-9)
     kept = [0]
     i = 0
     psi_prev = psi_in
     while i < K - 1:
         best_j = i + 1
-        js = np.arange(i + 2, K)
-        if js.size:
-            pij = psi_ij[i, js]
-            nxt = np.where(js < K - 1, leg_psi[np.minimum(js, K - 2)], pij if psi_out is None else psi_out)
-            ok = _turn_ok(psi_prev, pij, lim.max_turn_rad) & _turn_ok(pij, nxt, lim.max_turn_rad)
-            ok &= C[i, js] <= cum[js] - cum[i] + 1e-9
+        if i + 2 < K:
+            ok = _turn_ok(psi_prev, psi_ij[i, i + 2 :], lim.max_turn_rad) & fixed[i, i + 2 :]
             if np.any(ok):
-                best_j = int(js[np.nonzero(ok)[0][-1]])
+                best_j = i + 2 + int(np.nonzero(ok)[0][-1])
         kept.append(best_j)
         psi_prev = float(psi_ij[i, best_j])
         i = best_j
@@ -1018,6 +1020,73 @@ def _refine_gen(
         if not moved_any or sweeps >= max_sweeps:
             step /= 2.0
             sweeps = 0
+    return W
+
+
+def _refine_once(
+    ctx: _Ctx,
+    W: np.ndarray,
+    psi_in: float,
+    psi_out: float | None,
+    first_free: bool,
+    step0: float,
+    step_min: float,
+) -> np.ndarray:
+    """:func:`_refine` with one sweep per step (a re-plan's detour): the same requests to
+    :func:`_segments_feasible` and the same moves, with fewer array operations around them
+    (the detours are short: the per-operation cost dominates)."""
+    max_turn = ctx.lim.max_turn_rad
+    W = W.copy()
+    K = W.shape[0]
+    if K <= 2:
+        return W
+    step = step0
+    while step >= step_min:
+        for parity in (1, 2):
+            ks = np.arange(parity, K - 1, 2)
+            m = ks.size
+            if m == 0:
+                continue
+            Wk = W[ks]
+            cand = np.empty((m, 9, 3))
+            cand[:, 0] = Wk  # option 0 = stay
+            cand[:, 1:] = Wk[:, None, :] + step * _DIRS[None, :, :]
+            ct = cand.reshape(-1, 3)
+            a0 = np.repeat(W[ks - 1], 9, axis=0)
+            b1 = np.repeat(W[ks + 1], 9, axis=0)
+            # only a leg from the first waypoint may be short (an all-False mask changes nothing)
+            free = None
+            if first_free and parity == 1:
+                free = np.zeros(2 * m * 9, dtype=bool)
+                free[:9] = True
+            c = _segments_feasible(ctx, np.concatenate([a0, ct]), np.concatenate([ct, b1]), free)
+            n9 = m * 9
+            both = c[:n9] + c[n9:]
+            din = ct - a0
+            dout = b1 - ct
+            # local turn at the moved point itself; staying is always allowed
+            turn = np.abs(_wrap(np.arctan2(dout[:, 1], dout[:, 0]) - np.arctan2(din[:, 1], din[:, 0])))
+            tt = np.where(turn <= max_turn + 1e-9, both, np.inf).reshape(m, 9)
+            tt[:, 0] = both[::9]
+            best = np.argmin(tt, axis=1)
+            move = (best > 0) & (tt[:, 0] - tt[np.arange(m), best] > 1e-9)
+            if not np.any(move):
+                continue
+            qs = np.nonzero(move)[0]
+            trial = W.copy()
+            trial[ks[qs]] = cand[qs, best[qs]]
+            moved = set(ks[move].tolist())
+            while moved:
+                bad = np.nonzero(_turn_violations(trial, psi_in, psi_out, max_turn))[0]
+                culprits = {k for b in bad for k in (b - 1, b, b + 1) if k in moved}
+                if not culprits:
+                    break
+                for k in culprits:
+                    trial[k] = W[k]
+                    moved.discard(k)
+            if moved:
+                W = trial
+        step /= 2.0
     return W
 
 
@@ -1443,12 +1512,12 @@ def replan(
             jam_old = tuple(sorted((k, v) for k, v in (jam_factors or {}).items() if k in old_ids))
             if oc.key[3:] == (config.rcs_m2, jam_old, config.w_len, config.w_threat):
                 jam_x = {k: v for k, v in (jam_factors or {}).items() if k in extra.radar_ids}
-                add = ThreatField(
-                    extra.radars,
-                    extra.weapons,
-                    field.no_fly[len(old_field.no_fly) :],
-                    extra.weather,
-                    field.sample_m,
+                new_nfz = field.no_fly[len(old_field.no_fly) :]
+                # the pop-ups with their no-fly zones (``extra`` itself when there are none)
+                add = (
+                    ThreatField(extra.radars, extra.weapons, new_nfz, extra.weather, field.sample_m)
+                    if new_nfz
+                    else extra
                 )
                 out = (oc.grid.with_added(add, add.radar_ranges(config.rcs_m2, jam_x)), oc.key)
         grids["cheap"] = out
@@ -1762,10 +1831,8 @@ def _grid_repair(
     connect = cfg.connect_m or 4.0 * leg
     step_m = leg
     sin_c, sin_d = math.sin(lim.max_climb_rad), math.sin(lim.max_dive_rad)
-    boxes = [
-        (float(np.min(q[:, 0])), float(np.max(q[:, 0])), float(np.min(q[:, 1])), float(np.max(q[:, 1])))
-        for q in (np.asarray(z.polygon_xy, dtype=float) for z in ctx.field.no_fly)
-    ]
+    # the no-fly zones' xy boxes, as the field's exact test has them (the same min / max)
+    boxes = [tuple(float(v) for v in b) for b in ctx.field._cache["nfz_box"]]
     s_past = max(arcs)
     rx, ry = rem[:, 0].tolist(), rem[:, 1].tolist()
     cum_l, len_l = cum.tolist(), length.tolist()
@@ -1900,7 +1967,7 @@ def _grid_repair(
     # then one refinement sweep per step from a quarter to an eighth of a leg
     detour = _smooth_pairs(ctx, detour, x_psi, psi_o[joined], free)
     if cfg.refine:
-        detour = _refine(ctx, detour, x_psi, psi_o[joined], free, leg / 4.0, leg / 8.0, max_sweeps=1)
+        detour = _refine_once(ctx, detour, x_psi, psi_o[joined], free, leg / 4.0, leg / 8.0)
     W = np.vstack([prefix, detour, rem[j + 1 :]]) if prefix.size else np.vstack([detour, rem[j + 1 :]])
     route, hit = _make_route_hits(
         ctx,
