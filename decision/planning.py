@@ -1872,9 +1872,10 @@ def _grid_repair(
             hd = psi + max(-lim.max_turn_rad, min(lim.max_turn_rad, turn))
             dz = max(-step_m * sin_d, min(step_m * sin_c, z_aim - pz))
             h = math.sqrt(max(step_m * step_m - dz * dz, 0.0))
-            nxt = np.array([px + h * math.cos(hd), py + h * math.sin(hd), pz + dz])
-            lo_x, hi_x = min(px, nxt[0]), max(px, nxt[0])
-            lo_y, hi_y = min(py, nxt[1]), max(py, nxt[1])
+            qx, qy, qz = px + h * math.cos(hd), py + h * math.sin(hd), pz + dz
+            nxt = np.array([qx, qy, qz])
+            lo_x, hi_x = min(px, qx), max(px, qx)
+            lo_y, hi_y = min(py, qy), max(py, qy)
             if any(lo_x <= b[1] and hi_x >= b[0] and lo_y <= b[3] and hi_y >= b[2] for b in boxes):
                 # near a no-fly zone: the heading closest to the wanted one whose leg stays out
                 fan = psi + np.linspace(-lim.max_turn_rad, lim.max_turn_rad, max(cfg.n_headings, 3))
@@ -1979,7 +1980,7 @@ def _grid_repair(
         reuse="repaired",
         cache=_Cache(ctx.field, heur, grid, key),
     )
-    est = float(heur.many(p[None, :])[0])
+    est = float(hw[0])  # the field's cost-to-go from here (rem[0] is here; many() is per point)
     if (
         route.total_cost <= (1.0 + cfg.replan_accept) * est
         and route.length_m <= budget + 1e-6
