@@ -1,9 +1,13 @@
 """Decision-layer benchmark: planner, re-planner, allocator. Prints figures side by side.
 
-Run: ``/work/venv/bin/python bench/bench_decision.py [--cases N] [--seed S] [--clock cpu|wall]``.
-Times are per call; by default CPU time of this process (``time.process_time``), which is
-robust to other jobs sharing the machine; ``--clock wall`` uses ``time.perf_counter``.
-Ratios are measured in the same run on the same inputs.
+Run: ``/work/venv/bin/python bench/bench_decision.py [--cases N] [--seed S] [--clock cpu|wall]
+[--repeats R]``. Times are per call; by default CPU time of this process
+(``time.process_time``), which is robust to other jobs sharing the machine; ``--clock wall``
+uses ``time.perf_counter``. Ratios are measured in the same run on the same inputs: the
+re-plan after a pop-up and the fresh plan from the same state are timed alternately ``R``
+times per case (default 3) and each takes its median, so that one disturbed call does not
+decide a case's ratio (repeating them does the same work: neither call caches anything the
+next one reuses).
 """
 
 from __future__ import annotations
@@ -100,7 +104,7 @@ def _timed(fn, *a, **kw):
     return out, CLOCK() - t
 
 
-def bench_planner(n_cases: int, rng: np.random.Generator) -> None:
+def bench_planner(n_cases: int, rng: np.random.Generator, repeats: int = 3) -> None:
     import networkx as nx
 
     field = scenario(rng)
@@ -145,8 +149,13 @@ def bench_planner(n_cases: int, rng: np.random.Generator) -> None:
         c, _, _ = _point_along(r, 0.55)
         pop = Radar((c[0], c[1], 0.0), 7000.0, weight=3.0, id="popup")
         f2 = field.with_added(radars=[pop])
-        r2, dt_r = _timed(replan, r, f2, pos, hd, lim, cfg, flown_m=flown)
-        r3, dt_s = _timed(plan_route, f2, pos, hd, g, lim, cfg)
+        reps_r, reps_s = [], []
+        for _ in range(max(1, repeats)):  # alternated, median of each
+            r2, dt = _timed(replan, r, f2, pos, hd, lim, cfg, flown_m=flown)
+            reps_r.append(dt)
+            r3, dt = _timed(plan_route, f2, pos, hd, g, lim, cfg)
+            reps_s.append(dt)
+        dt_r, dt_s = statistics.median(reps_r), statistics.median(reps_s)
         t_rep.append(dt_r)
         t_scr.append(dt_s)
         ratio_rep.append(dt_r / dt_s)
@@ -335,12 +344,13 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
+    ap.add_argument("--repeats", type=int, default=3, help="alternated timings per re-plan case (median)")
     args = ap.parse_args()
     global CLOCK
     CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     print(f"clock: {args.clock} time per call")
     rng = np.random.default_rng(args.seed)
-    bench_planner(args.cases, rng)
+    bench_planner(args.cases, rng, args.repeats)
     bench_allocation(rng)
     return 0
 

@@ -227,8 +227,9 @@ class CostGrid:
         int
         """
         x0, _, y0, _ = self.bounds
-        i = int(np.clip(round((p[0] - x0) / self.spacing_m), 0, self.nx - 1))
-        j = int(np.clip(round((p[1] - y0) / self.spacing_m), 0, self.ny - 1))
+        # plain ints (round half to even, as numpy's): the same index without scalar numpy calls
+        i = min(max(int(round(float(p[0] - x0) / self.spacing_m)), 0), self.nx - 1)
+        j = min(max(int(round(float(p[1] - y0) / self.spacing_m)), 0), self.ny - 1)
         return i * self.ny + j
 
     def with_added(self, extra: ThreatField, radar_ranges: np.ndarray) -> CostGrid:
@@ -332,10 +333,12 @@ class CostGrid:
             The edge exists (inside the grid; in ``"hard"`` mode no end is no-fly).
         """
         ny = self.ny
-        i, j = (nodes // ny)[:, None], (nodes % ny)[:, None]
-        ii, jj = i + _NB_DI, j + _NB_DJ
-        ok = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < ny)
-        nb = np.where(ok, nodes[:, None] + (_NB_DI * ny + _NB_DJ), 0)
+        # neighbours looked up in the node-index map padded with -1 (no bounds tests):
+        # node i * ny + j sits at (i + 1) * (ny + 2) + j + 1 there
+        pad = _padded_index(self.nx, ny)
+        at = nodes + 2 * (nodes // ny) + (ny + 3)
+        nb = pad[at[:, None] + (_NB_DI * (ny + 2) + _NB_DJ)]
+        ok = nb >= 0
         rho = self.rho
         cost = (
             _NB_LEN * self.spacing_m * (self.w_len + self.w_threat * (0.5 * (rho[nodes][:, None] + rho[nb])))
@@ -507,6 +510,25 @@ class CostGrid:
             + ux * ty * flat[k + 1]
             + tx * ty * flat[k + self.ny + 1]
         )
+
+
+_PAD_CACHE: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _padded_index(nx: int, ny: int) -> np.ndarray:
+    """Node indices of an ``nx`` x ``ny`` grid in an (nx + 2) x (ny + 2) frame of -1, flat
+    (kept per grid shape: the re-plans of one map share it)."""
+    key = (nx, ny)
+    pad = _PAD_CACHE.get(key)
+    if pad is None:
+        full = np.full((nx + 2, ny + 2), -1, dtype=np.int64)
+        full[1:-1, 1:-1] = np.arange(nx * ny).reshape(nx, ny)
+        pad = full.ravel()
+        pad.setflags(write=False)
+        if len(_PAD_CACHE) >= 16:
+            _PAD_CACHE.pop(next(iter(_PAD_CACHE)))
+        _PAD_CACHE[key] = pad
+    return pad
 
 
 def _reach_box(extra: ThreatField, radar_ranges: np.ndarray) -> tuple[float, float, float, float] | None:

@@ -1392,7 +1392,7 @@ def _added_threats(old: ThreatField, new: ThreatField) -> ThreatField | None:
         parts.append(b[len(a) :])
     if old.sample_m != new.sample_m:
         return None
-    rad = tuple(replace(r, id=r.id or f"radar{len(old.radars) + i}") for i, r in enumerate(parts[0]))
+    rad = tuple(r if r.id else replace(r, id=f"radar{len(old.radars) + i}") for i, r in enumerate(parts[0]))
     return ThreatField(rad, parts[1], (), parts[3], new.sample_m)
 
 
