@@ -697,12 +697,14 @@ def _local_graph_nb(
     su_loc = rb[has]
     sw = nbb[has, best[has]]
     sc = bcost[has, best[has]]
-    counts = np.empty(k + 1, dtype=np.int64)
+    # 32-bit index arrays, the ones csr_matrix would convert these to (it then skips the
+    # conversion and its scan of the values)
+    counts = np.empty(k + 1, dtype=np.int32)
     counts[:k] = inner.sum(axis=1)
     counts[k] = su_loc.size
-    indptr = np.zeros(k + 2, dtype=np.int64)
+    indptr = np.zeros(k + 2, dtype=np.int32)
     np.cumsum(counts, out=indptr[1:])
-    indices = np.concatenate([loc[nb[inner]], su_loc])
+    indices = np.concatenate([loc[nb[inner]], su_loc]).astype(np.int32)
     data = np.concatenate([cost[inner], sc])
     return nodes[su_loc], sw, csr_matrix((data, indices, indptr), shape=(k + 1, k + 1))
 

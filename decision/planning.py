@@ -1553,7 +1553,7 @@ def replan(
                 field.density(pts, radar_ranges=ctx.ranges)
                 > old_field.density(pts, radar_ranges=old_ranges) + 1e-9
             )
-        arcs = list(arc[worse])
+        arcs = arc[worse].tolist()  # plain floats: min / max over them are cheaper
     else:
         k0 = m + skip - 1
         old_expo = np.concatenate(
@@ -1786,7 +1786,8 @@ def _grid_repair(
         return None
     leg_psi = np.arctan2(rem[1:, 1] - rem[:-1, 1], rem[1:, 0] - rem[:-1, 0])
     margin = cfg.replan_margin_legs * leg
-    s_a = max(0.0, min(arcs) - margin)
+    a_lo, a_hi = min(arcs), max(arcs)  # the worsened stretch along rem [m]
+    s_a = max(0.0, a_lo - margin)
     hw = heur.many(rem)
     if old_heur is not None:
         # LPA*-style consistency, free of the grid's bias: the old route was optimal on the
@@ -1812,7 +1813,7 @@ def _grid_repair(
         prefix, x_psi = rem[: ka + 1], float(leg_psi[ka])
     free = ka == 0 and s_a == 0.0 and partial
     # rejoin points: old waypoints past the worsened stretch (and the goal)
-    s_b = max(arcs) + cfg.replan_margin_legs * leg
+    s_b = a_hi + cfg.replan_margin_legs * leg
     js = [j for j in range(ka + 1, rem.shape[0]) if cum[j] >= s_b][:3]
     if rem.shape[0] - 1 not in js:
         js.append(rem.shape[0] - 1)
@@ -1833,7 +1834,7 @@ def _grid_repair(
     sin_c, sin_d = math.sin(lim.max_climb_rad), math.sin(lim.max_dive_rad)
     # the no-fly zones' xy boxes, as the field's exact test has them (the same min / max)
     boxes = [tuple(float(v) for v in b) for b in ctx.field._cache["nfz_box"]]
-    s_past = max(arcs)
+    s_past = a_hi
     rx, ry = rem[:, 0].tolist(), rem[:, 1].tolist()
     cum_l, len_l = cum.tolist(), length.tolist()
     z_aim = float(rem[J[0], 2])
