@@ -902,19 +902,21 @@ def _smooth_pairs(
     C = np.full((K, K), math.inf)
     C[ia, ja] = c
     cum = np.concatenate([[0.0], np.cumsum(C[np.arange(K - 1), np.arange(1, K)])])
+    # the tests that do not depend on the heading into i, for every (i, j) at once (the same
+    # elementwise arithmetic): the turn at j onto the next leg, and no dearer than the sub-path
+    jj = np.arange(K)
+    nxt = np.where(jj < K - 1, leg_psi[np.minimum(jj, K - 2)], psi_ij if psi_out is None else psi_out)
+    with np.errstate(invalid="ignore"):  # inf - inf past an infeasible leg: nan, never <=
+        fixed = _turn_ok(psi_ij, nxt, lim.max_turn_rad) & (C <= cum[None, :] - cum[:, None] + 1e-9)
     kept = [0]
     i = 0
     psi_prev = psi_in
     while i < K - 1:
         best_j = i + 1
-        js = np.arange(i + 2, K)
-        if js.size:
-            pij = psi_ij[i, js]
-            nxt = np.where(js < K - 1, leg_psi[np.minimum(js, K - 2)], pij if psi_out is None else psi_out)
-            ok = _turn_ok(psi_prev, pij, lim.max_turn_rad) & _turn_ok(pij, nxt, lim.max_turn_rad)
-            ok &= C[i, js] <= cum[js] - cum[i] + 1e-9
+        if i + 2 < K:
+            ok = _turn_ok(psi_prev, psi_ij[i, i + 2 :], lim.max_turn_rad) & fixed[i, i + 2 :]
             if np.any(ok):
-                best_j = int(js[np.nonzero(ok)[0][-1]])
+                best_j = i + 2 + int(np.nonzero(ok)[0][-1])
         kept.append(best_j)
         psi_prev = float(psi_ij[i, best_j])
         i = best_j
@@ -1021,6 +1023,73 @@ def _refine_gen(
     return W
 
 
+def _refine_once(
+    ctx: _Ctx,
+    W: np.ndarray,
+    psi_in: float,
+    psi_out: float | None,
+    first_free: bool,
+    step0: float,
+    step_min: float,
+) -> np.ndarray:
+    """:func:`_refine` with one sweep per step (a re-plan's detour): the same requests to
+    :func:`_segments_feasible` and the same moves, with fewer array operations around them
+    (the detours are short: the per-operation cost dominates)."""
+    max_turn = ctx.lim.max_turn_rad
+    W = W.copy()
+    K = W.shape[0]
+    if K <= 2:
+        return W
+    step = step0
+    while step >= step_min:
+        for parity in (1, 2):
+            ks = np.arange(parity, K - 1, 2)
+            m = ks.size
+            if m == 0:
+                continue
+            Wk = W[ks]
+            cand = np.empty((m, 9, 3))
+            cand[:, 0] = Wk  # option 0 = stay
+            cand[:, 1:] = Wk[:, None, :] + step * _DIRS[None, :, :]
+            ct = cand.reshape(-1, 3)
+            a0 = np.repeat(W[ks - 1], 9, axis=0)
+            b1 = np.repeat(W[ks + 1], 9, axis=0)
+            # only a leg from the first waypoint may be short (an all-False mask changes nothing)
+            free = None
+            if first_free and parity == 1:
+                free = np.zeros(2 * m * 9, dtype=bool)
+                free[:9] = True
+            c = _segments_feasible(ctx, np.concatenate([a0, ct]), np.concatenate([ct, b1]), free)
+            n9 = m * 9
+            both = c[:n9] + c[n9:]
+            din = ct - a0
+            dout = b1 - ct
+            # local turn at the moved point itself; staying is always allowed
+            turn = np.abs(_wrap(np.arctan2(dout[:, 1], dout[:, 0]) - np.arctan2(din[:, 1], din[:, 0])))
+            tt = np.where(turn <= max_turn + 1e-9, both, np.inf).reshape(m, 9)
+            tt[:, 0] = both[::9]
+            best = np.argmin(tt, axis=1)
+            move = (best > 0) & (tt[:, 0] - tt[np.arange(m), best] > 1e-9)
+            if not np.any(move):
+                continue
+            qs = np.nonzero(move)[0]
+            trial = W.copy()
+            trial[ks[qs]] = cand[qs, best[qs]]
+            moved = set(ks[move].tolist())
+            while moved:
+                bad = np.nonzero(_turn_violations(trial, psi_in, psi_out, max_turn))[0]
+                culprits = {k for b in bad for k in (b - 1, b, b + 1) if k in moved}
+                if not culprits:
+                    break
+                for k in culprits:
+                    trial[k] = W[k]
+                    moved.discard(k)
+            if moved:
+                W = trial
+        step /= 2.0
+    return W
+
+
 def _refine(
     ctx: _Ctx,
     W: np.ndarray,
@@ -1047,10 +1116,27 @@ def _make_route(
     reuse: str,
     cache=None,
 ) -> Route:
-    cost, length, high, expo, _ = ctx.legs(W[:-1], W[1:], exact=True)
+    return _make_route_hits(
+        ctx, W, psi0, psi_goal, partial=partial, expansions=expansions, reuse=reuse, cache=cache
+    )[0]
+
+
+def _make_route_hits(
+    ctx: _Ctx,
+    W: np.ndarray,
+    psi0: float,
+    psi_goal: float | None,
+    *,
+    partial: bool,
+    expansions: int,
+    reuse: str,
+    cache=None,
+) -> tuple[Route, np.ndarray]:
+    """:func:`_make_route` and the no-fly hits of its legs (the exact evaluation tests them)."""
+    cost, length, high, expo, hit = ctx.legs(W[:-1], W[1:], exact=True)
     L = float(length.sum())
     X = float(expo.sum())
-    return Route(
+    route = Route(
         W.copy(),
         length,
         expo,
@@ -1066,6 +1152,7 @@ def _make_route(
         reuse,
         cache,
     )
+    return route, hit
 
 
 def _box(start, goal, cfg: PlannerConfig, extra: Sequence[np.ndarray] = ()):
@@ -1305,7 +1392,7 @@ def _added_threats(old: ThreatField, new: ThreatField) -> ThreatField | None:
         parts.append(b[len(a) :])
     if old.sample_m != new.sample_m:
         return None
-    rad = tuple(replace(r, id=r.id or f"radar{len(old.radars) + i}") for i, r in enumerate(parts[0]))
+    rad = tuple(r if r.id else replace(r, id=f"radar{len(old.radars) + i}") for i, r in enumerate(parts[0]))
     return ThreatField(rad, parts[1], (), parts[3], new.sample_m)
 
 
@@ -1384,7 +1471,18 @@ def replan(
     # the leg costs steer the repair only (the result is re-evaluated exactly); they are
     # compared with the old route's exact exposures only when no old field is known
     exact = previous_field is None and oc is None
-    cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=exact)
+    cost: np.ndarray | None = None
+    if exact:
+        cost, length, high, expo, hit = ctx.legs(rem[:-1], rem[1:], exact=True)
+    else:
+        # the old legs' costs on the new field are needed only by a repair, and by the grid
+        # repair only past its rejoin points: it integrates them with its rejoin tests (one
+        # integration call less; the same numbers, segment costs do not depend on the batch).
+        # Here only the lengths (segment_costs' arithmetic) and the no-fly hits.
+        dr = rem[1:] - rem[:-1]
+        dx, dy, dz = dr[:, 0], dr[:, 1], dr[:, 2]
+        length = np.sqrt((dx * dx + dy * dy) + dz * dz)
+        hit = field.segments_hit_no_fly(rem[:-1], rem[1:])
     d0 = rem[1] - rem[0]
     heading_ok = bool(_turn_ok(heading_rad, math.atan2(d0[1], d0[0]), limits.max_turn_rad))
     partial = bool(length[0] < limits.min_leg_m - 1e-6)
@@ -1414,12 +1512,12 @@ def replan(
             jam_old = tuple(sorted((k, v) for k, v in (jam_factors or {}).items() if k in old_ids))
             if oc.key[3:] == (config.rcs_m2, jam_old, config.w_len, config.w_threat):
                 jam_x = {k: v for k, v in (jam_factors or {}).items() if k in extra.radar_ids}
-                add = ThreatField(
-                    extra.radars,
-                    extra.weapons,
-                    field.no_fly[len(old_field.no_fly) :],
-                    extra.weather,
-                    field.sample_m,
+                new_nfz = field.no_fly[len(old_field.no_fly) :]
+                # the pop-ups with their no-fly zones (``extra`` itself when there are none)
+                add = (
+                    ThreatField(extra.radars, extra.weapons, new_nfz, extra.weather, field.sample_m)
+                    if new_nfz
+                    else extra
                 )
                 out = (oc.grid.with_added(add, add.radar_ranges(config.rcs_m2, jam_x)), oc.key)
         grids["cheap"] = out
@@ -1455,7 +1553,7 @@ def replan(
                 field.density(pts, radar_ranges=ctx.ranges)
                 > old_field.density(pts, radar_ranges=old_ranges) + 1e-9
             )
-        arcs = list(arc[worse])
+        arcs = arc[worse].tolist()  # plain floats: min / max over them are cheaper
     else:
         k0 = m + skip - 1
         old_expo = np.concatenate(
@@ -1528,6 +1626,8 @@ def replan(
             raise Unreachable("current heading incompatible with the old route")
         if not arcs:
             raise Unreachable("old route too long for the remaining budget")
+        if cost is None:
+            cost = ctx.legs(rem[:-1], rem[1:])[0]
         leg_psi = np.arctan2(rem[1:, 1] - rem[:-1, 1], rem[1:, 0] - rem[:-1, 0])
         margin = config.replan_margin_legs * config.leg_m
         # detour start X: a point on the route one leg before the first worse sample;
@@ -1653,7 +1753,7 @@ def _grid_repair(
     ctx: _Ctx,
     heur: _GridHeuristic,
     rem: np.ndarray,
-    cost: np.ndarray,
+    cost: np.ndarray | None,
     length: np.ndarray,
     cum: np.ndarray,
     heading_rad: float,
@@ -1686,7 +1786,8 @@ def _grid_repair(
         return None
     leg_psi = np.arctan2(rem[1:, 1] - rem[:-1, 1], rem[1:, 0] - rem[:-1, 0])
     margin = cfg.replan_margin_legs * leg
-    s_a = max(0.0, min(arcs) - margin)
+    a_lo, a_hi = min(arcs), max(arcs)  # the worsened stretch along rem [m]
+    s_a = max(0.0, a_lo - margin)
     hw = heur.many(rem)
     if old_heur is not None:
         # LPA*-style consistency, free of the grid's bias: the old route was optimal on the
@@ -1695,6 +1796,8 @@ def _grid_repair(
         rise = hw - old_heur.many(rem)
         bad = np.nonzero(rise - rise[0] > _REPLAN_RISE_TOL * hw[0])[0]
     else:
+        if cost is None:
+            cost = ctx.legs(rem[:-1], rem[1:])[0]
         cc = np.concatenate([[0.0], np.cumsum(cost)])
         bad = np.nonzero(cc + hw > (1.0 + cfg.replan_consistency) * hw[0])[0]
     if bad.size:
@@ -1710,7 +1813,7 @@ def _grid_repair(
         prefix, x_psi = rem[: ka + 1], float(leg_psi[ka])
     free = ka == 0 and s_a == 0.0 and partial
     # rejoin points: old waypoints past the worsened stretch (and the goal)
-    s_b = max(arcs) + cfg.replan_margin_legs * leg
+    s_b = a_hi + cfg.replan_margin_legs * leg
     js = [j for j in range(ka + 1, rem.shape[0]) if cum[j] >= s_b][:3]
     if rem.shape[0] - 1 not in js:
         js.append(rem.shape[0] - 1)
@@ -1718,18 +1821,20 @@ def _grid_repair(
     psi_o = [float(leg_psi[j]) if j < leg_psi.size else psi_goal for j in js]
     psi_free = np.array([v is None for v in psi_o])
     psi_o_arr = np.array([0.0 if v is None else v for v in psi_o])
-    suffix = np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
+    # cost of the old route from each rejoin point on: the legs from the first one on are
+    # integrated with the first rejoin tests when not known (a reversed cumsum of the tail
+    # legs gives the same sums as of all legs)
+    j_lo = int(J[0])
+    suffix = None if cost is None else np.concatenate([np.cumsum(cost[::-1])[::-1], [0.0]])[J]
     gp = tree_path(grid, heur.succ, x_pos)
     sg = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(gp, axis=0), axis=1))]).tolist()
     gx, gy = gp[:, 0].tolist(), gp[:, 1].tolist()
     connect = cfg.connect_m or 4.0 * leg
     step_m = leg
     sin_c, sin_d = math.sin(lim.max_climb_rad), math.sin(lim.max_dive_rad)
-    boxes = [
-        (float(np.min(q[:, 0])), float(np.max(q[:, 0])), float(np.min(q[:, 1])), float(np.max(q[:, 1])))
-        for q in (np.asarray(z.polygon_xy, dtype=float) for z in ctx.field.no_fly)
-    ]
-    s_past = max(arcs)
+    # the no-fly zones' xy boxes, as the field's exact test has them (the same min / max)
+    boxes = [tuple(float(v) for v in b) for b in ctx.field._cache["nfz_box"]]
+    s_past = a_hi
     rx, ry = rem[:, 0].tolist(), rem[:, 1].tolist()
     cum_l, len_l = cum.tolist(), length.tolist()
     z_aim = float(rem[J[0], 2])
@@ -1768,9 +1873,10 @@ def _grid_repair(
             hd = psi + max(-lim.max_turn_rad, min(lim.max_turn_rad, turn))
             dz = max(-step_m * sin_d, min(step_m * sin_c, z_aim - pz))
             h = math.sqrt(max(step_m * step_m - dz * dz, 0.0))
-            nxt = np.array([px + h * math.cos(hd), py + h * math.sin(hd), pz + dz])
-            lo_x, hi_x = min(px, nxt[0]), max(px, nxt[0])
-            lo_y, hi_y = min(py, nxt[1]), max(py, nxt[1])
+            qx, qy, qz = px + h * math.cos(hd), py + h * math.sin(hd), pz + dz
+            nxt = np.array([qx, qy, qz])
+            lo_x, hi_x = min(px, qx), max(px, qx)
+            lo_y, hi_y = min(py, qy), max(py, qy)
             if any(lo_x <= b[1] and hi_x >= b[0] and lo_y <= b[3] and hi_y >= b[2] for b in boxes):
                 # near a no-fly zone: the heading closest to the wanted one whose leg stays out
                 fan = psi + np.linspace(-lim.max_turn_rad, lim.max_turn_rad, max(cfg.n_headings, 3))
@@ -1824,7 +1930,16 @@ def _grid_repair(
         if tests:
             A = np.concatenate([np.repeat(steps[q][1][None, :], cand.size + 1, axis=0) for q, cand in tests])
             B = np.concatenate([np.vstack([rem[J[cand]], steps[q][3][None, :]]) for q, cand in tests])
-            c_all, _, _, _, hit_all = ctx.legs(A, B)
+            if suffix is None:
+                n_ab = A.shape[0]
+                c_all, _, _, _, hit_all = ctx.legs(
+                    np.concatenate([A, rem[j_lo:-1]]), np.concatenate([B, rem[j_lo + 1 :]])
+                )
+                tail = c_all[n_ab:]
+                suffix = np.concatenate([np.cumsum(tail[::-1])[::-1], [0.0]])[J - j_lo]
+                c_all = c_all[:n_ab]
+            else:
+                c_all, _, _, _, hit_all = ctx.legs(A, B)
             h_nxt = heur.many(np.array([steps[q][3] for q, _ in tests]))
             o = 0
             for r, (q, cand) in enumerate(tests):
@@ -1844,9 +1959,9 @@ def _grid_repair(
             return None
     if joined is None:
         return None
-    P_ = np.array(pts)
-    if len(pts) > 1 and np.any(ctx.field.segments_hit_no_fly(P_[:-1], P_[1:])):
-        return None  # the pursuit cut a no-fly corner: the search goes round it
+    # no pursuit leg enters a no-fly zone: each one whose box meets a zone's box was chosen
+    # from the fan's legs that the exact test found clear, and the others cannot touch a zone
+    # (the exact test starts from the same box test); the route is re-checked whole below
     j = int(J[joined])
     detour = np.vstack([np.array(pts), rem[j][None, :]])
     detour = detour[_simplify(detour[:, :2], _SIMPLIFY_TOL * leg)]
@@ -1854,9 +1969,9 @@ def _grid_repair(
     # then one refinement sweep per step from a quarter to an eighth of a leg
     detour = _smooth_pairs(ctx, detour, x_psi, psi_o[joined], free)
     if cfg.refine:
-        detour = _refine(ctx, detour, x_psi, psi_o[joined], free, leg / 4.0, leg / 8.0, max_sweeps=1)
+        detour = _refine_once(ctx, detour, x_psi, psi_o[joined], free, leg / 4.0, leg / 8.0)
     W = np.vstack([prefix, detour, rem[j + 1 :]]) if prefix.size else np.vstack([detour, rem[j + 1 :]])
-    route = _make_route(
+    route, hit = _make_route_hits(
         ctx,
         W,
         heading_rad,
@@ -1866,11 +1981,11 @@ def _grid_repair(
         reuse="repaired",
         cache=_Cache(ctx.field, heur, grid, key),
     )
-    est = float(heur.many(p[None, :])[0])
+    est = float(hw[0])  # the field's cost-to-go from here (rem[0] is here; many() is per point)
     if (
         route.total_cost <= (1.0 + cfg.replan_accept) * est
         and route.length_m <= budget + 1e-6
-        and not route_violations(route, ctx.field, replace(lim, max_route_m=budget))
+        and not _route_violations(route, ctx.field, replace(lim, max_route_m=budget), hit)
     ):
         return route
 
@@ -1893,6 +2008,14 @@ def route_violations(route: Route, field: ThreatField, limits: PlatformLimits) -
     -------
     list of str
     """
+    return _route_violations(route, field, limits)
+
+
+def _route_violations(
+    route: Route, field: ThreatField, limits: PlatformLimits, hit: np.ndarray | None = None
+) -> list[str]:
+    """:func:`route_violations`; ``hit`` are the legs' no-fly hits when already known (the
+    exact evaluation of the route tested them)."""
     W = np.asarray(route.waypoints, dtype=float)
     out: list[str] = []
     d = np.diff(W, axis=0)
@@ -1919,6 +2042,6 @@ def route_violations(route: Route, field: ThreatField, limits: PlatformLimits) -
         out.append("a waypoint is outside the altitude band")
     if L.sum() > limits.max_route_m + 1e-6:
         out.append(f"route length {L.sum():.0f} m > max {limits.max_route_m:.0f} m")
-    if np.any(field.segments_hit_no_fly(W[:-1], W[1:])):
+    if np.any(field.segments_hit_no_fly(W[:-1], W[1:]) if hit is None else hit):
         out.append("a leg enters a no-fly zone")
     return out
