@@ -49,26 +49,17 @@ def _flown_spreads(out: Path, raw: dict, summary: dict) -> dict[str, float]:
     return spreads
 
 
-@pytest.mark.parametrize(
-    "wind_from_deg",
-    [
-        pytest.param(
-            60.0,
-            marks=pytest.mark.xfail(
-                reason="measured 2026-12-22 (branch formwind): assembly 427 s, slot RMS 6.9 m "
-                "straight, but 31.9 m in turns (> 20) and 3 separation events (min 16 m): the "
-                "turns into the headwind are not understood yet",
-                strict=False,
-            ),
-        ),
-        270.0,
-    ],
-)
+@pytest.mark.parametrize("wind_from_deg", [60.0, 270.0])
 def test_formation_demo_light_turbulence_keeps_geometry(wind_from_deg):
     wind = dict(WIND, wind_from_deg=wind_from_deg)
     s = run_scenario(
         ROOT / "scenarios" / "formation_demo.toml",
-        overrides={**{f"environment.{k}": v for k, v in wind.items()}, **moving_air_overrides()},
+        overrides={
+            **{f"environment.{k}": v for k, v in wind.items()},
+            # one turbulence field for the air mass (JSBSim's model: a stream per aircraft)
+            "environment.turbulence_model": "field",
+            **moving_air_overrides(),
+        },
     )
     # formation_demo scripts two losses (member 6 at 1000 s, leader 1 at 1150 s): "lost", not crashed
     assert all(u["status"] in ("ok", "lost") for u in s["uavs"]), [u.get("end_reason") for u in s["uavs"]]
@@ -90,11 +81,7 @@ def test_formation_demo_light_turbulence_keeps_geometry(wind_from_deg):
     assert f["assembly_time_s"] is not None and f["assembly_time_s"] <= 600.0
     assert f["rms_slot_error_m"] <= 8.0
     assert f["rms_slot_error_turns_m"] <= 20.0
-    if f["separation_events"]:
-        # Measured 2026-12-22 (branch formwind), wind from 270: 3 events just under the 30 m
-        # threshold, all in the box -> wedge change (min 23 m); the turbulence is one
-        # uncorrelated stream per aircraft (README, "Formations in moving air").
-        pytest.xfail(f"{f['separation_events']} separation events, min {f['min_separation_m']} m")
+    assert f["separation_events"] == 0, f["min_separation_m"]
 
 
 def test_mini_raid_two_strikers_per_target_arrival_spread_from_mcap(tmp_path):

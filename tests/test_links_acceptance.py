@@ -91,6 +91,16 @@ def test_mini_raid_degraded_two_strikers_per_target(monkeypatch, tmp_path):
 )
 def test_paper_scenario1_degraded(monkeypatch, tmp_path):
     raw = _degraded_raw("paper_scenario1")
+    # The formations' air: one shared turbulence field, and the moving-air formation guidance.
+    raw["environment"]["turbulence_model"] = "field"
+    for i, f in enumerate(raw["formations"]):
+        f.setdefault("guidance", {}).update(
+            {
+                k.rsplit(".", 1)[1]: v
+                for k, v in moving_air_overrides(len(raw["formations"])).items()
+                if k.startswith(f"formations.{i}.")
+            }
+        )
     sc = parse_scenario(raw, ROOT / "scenarios" / "paper_scenario1.toml")
     s, _, min_sep = _fly(monkeypatch, sc, overrides=None, out_dir=tmp_path)
     spreads = _flown_spreads(tmp_path, raw, s)

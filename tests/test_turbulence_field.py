@@ -55,9 +55,12 @@ def test_modes_are_divergence_free():
     x0 = np.random.default_rng(4).uniform(-5e3, 5e3, (50, 3))
     h = 0.5
     div = sum(
-        (f.unit_enu(x0 + h * e)[:, i] - f.unit_enu(x0 - h * e)[:, i]) / (2 * h) for i, e in enumerate(np.eye(3))
+        (f.unit_enu(x0 + h * e)[:, i] - f.unit_enu(x0 - h * e)[:, i]) / (2 * h)
+        for i, e in enumerate(np.eye(3))
     )
-    grad = np.abs((f.unit_enu(x0 + h * np.eye(3)[0])[:, 1] - f.unit_enu(x0 - h * np.eye(3)[0])[:, 1]) / (2 * h))
+    grad = np.abs(
+        (f.unit_enu(x0 + h * np.eye(3)[0])[:, 1] - f.unit_enu(x0 - h * np.eye(3)[0])[:, 1]) / (2 * h)
+    )
     assert np.max(np.abs(div)) < 1e-3 * max(1e-6, float(np.max(grad)))
 
 
