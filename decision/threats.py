@@ -716,39 +716,7 @@ class ThreatField:
         b = np.asarray(p1, dtype=float).reshape(-1, 3)
         if radar_ranges is None:
             radar_ranges = self.radar_ranges(rcs_m2, jam_factors)
-        d = b - a
-        dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
-        length = np.sqrt((dx * dx + dy * dy) + dz * dz)  # np.sum(d * d, axis=1), fewer calls
-        n = np.maximum(1, np.ceil(length / (sample_m or self.sample_m)).astype(int))
-        S = a.shape[0]
-        if S == 0:
-            z = np.zeros(0)
-            return z, z.copy(), z.copy(), np.zeros(0, dtype=bool)
-        n_lo, n_hi = (int(n.min()), int(n.max())) if S else (1, 1)
-        if n_lo == n_hi:
-            # every segment has the same sample count (a search fan): the same fractions
-            # without the per-sample index arithmetic
-            seg = np.repeat(np.arange(S), n_lo)
-            frac = np.tile((np.arange(n_lo) + 0.5) / n_lo, S)
-        else:
-            seg = np.repeat(np.arange(S), n)
-            # within-segment sample index k -> midpoint fraction (k + 0.5) / n
-            starts = np.cumsum(n) - n
-            k = np.arange(seg.size) - np.repeat(starts, n)
-            frac = (k + 0.5) / n[seg]
-        pts = a[seg] + frac[:, None] * d[seg]
-        # the samples lie between the segment ends (the culling margin absorbs rounding)
-        e0, e1 = np.minimum(a, b), np.maximum(a, b)
-        box = (
-            np.array([e0[:, 0].min(), e0[:, 1].min(), e0[:, 2].min()]),
-            np.array([e1[:, 0].max(), e1[:, 1].max(), e1[:, 2].max()]),
-        )
-        rho = self.density(pts, radar_ranges=radar_ranges, _box=box, _seg=(seg, e0, e1))
-        dl = (length / n)[seg]
-        exposure = np.bincount(seg, weights=rho * dl, minlength=S)
-        high = np.bincount(seg, weights=(rho > 0.0) * dl, minlength=S)
-        hits = self.segments_hit_no_fly(a, b) if check_no_fly else np.zeros(S, dtype=bool)
-        return length, high, exposure, hits
+        return _segment_costs_chunked(self, a, b, radar_ranges, check_no_fly, sample_m or self.sample_m)
 
     def evaluate_path(
         self, points, rcs_m2: float = 1.0, jam_factors: Mapping[str, float] | None = None
@@ -776,6 +744,88 @@ class ThreatField:
         return PathCost(
             float(length.sum()), float(high.sum()), float(expo.sum()), bool(hits.any()), length, high, expo
         )
+
+
+#: Integration samples per density batch of :func:`_segment_costs_chunked`. The lockstep planner
+#: integrates every live route's segments in one call (millions of samples at 128 UAVs), and the
+#: (samples x radars) term matrices of a single batch then took over 1.5 GB.
+_CHUNK_SAMPLES = 1 << 17
+
+
+def _segment_costs_chunked(
+    field: ThreatField,
+    a: np.ndarray,
+    b: np.ndarray,
+    radar_ranges: np.ndarray,
+    check_no_fly: bool,
+    step: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`ThreatField.segment_costs` of segments ``a`` -> ``b`` (S, 3) ENU [m], integrated in
+    runs of whole segments of at most :data:`_CHUNK_SAMPLES` samples (one segment may exceed it).
+
+    Each sample's density and each segment's sum are computed alone (the culling only drops
+    exact zeros), so the split gives the same numbers bit for bit as one batch, with bounded memory.
+    """
+    d = b - a
+    dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
+    length = np.sqrt((dx * dx + dy * dy) + dz * dz)  # np.sum(d * d, axis=1), fewer calls
+    n = np.maximum(1, np.ceil(length / step).astype(int))
+    S = a.shape[0]
+    if S == 0:
+        z = np.zeros(0)
+        return z, z.copy(), z.copy(), np.zeros(0, dtype=bool)
+    csum = np.cumsum(n)
+    if S == 1 or int(csum[-1]) <= _CHUNK_SAMPLES:
+        return _segment_integrals(field, a, b, d, length, n, radar_ranges, check_no_fly)
+    parts, i = [], 0
+    while i < S:
+        base = int(csum[i - 1]) if i else 0
+        j = max(i + 1, int(np.searchsorted(csum, base + _CHUNK_SAMPLES, side="right")))
+        parts.append(
+            _segment_integrals(field, a[i:j], b[i:j], d[i:j], length[i:j], n[i:j], radar_ranges, check_no_fly)
+        )
+        i = j
+    return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))  # type: ignore[return-value]
+
+
+def _segment_integrals(
+    field: ThreatField,
+    a: np.ndarray,
+    b: np.ndarray,
+    d: np.ndarray,
+    length: np.ndarray,
+    n: np.ndarray,
+    radar_ranges: np.ndarray,
+    check_no_fly: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Length, high-threat length, exposure [m] and no-fly hits of segments ``a`` -> ``b`` (S >= 1)
+    with ``d = b - a``, their lengths [m] and ``n`` midpoint-rule samples each."""
+    S = a.shape[0]
+    n_lo, n_hi = (int(n.min()), int(n.max())) if S else (1, 1)
+    if n_lo == n_hi:
+        # every segment has the same sample count (a search fan): the same fractions
+        # without the per-sample index arithmetic
+        seg = np.repeat(np.arange(S), n_lo)
+        frac = np.tile((np.arange(n_lo) + 0.5) / n_lo, S)
+    else:
+        seg = np.repeat(np.arange(S), n)
+        # within-segment sample index k -> midpoint fraction (k + 0.5) / n
+        starts = np.cumsum(n) - n
+        k = np.arange(seg.size) - np.repeat(starts, n)
+        frac = (k + 0.5) / n[seg]
+    pts = a[seg] + frac[:, None] * d[seg]
+    # the samples lie between the segment ends (the culling margin absorbs rounding)
+    e0, e1 = np.minimum(a, b), np.maximum(a, b)
+    box = (
+        np.array([e0[:, 0].min(), e0[:, 1].min(), e0[:, 2].min()]),
+        np.array([e1[:, 0].max(), e1[:, 1].max(), e1[:, 2].max()]),
+    )
+    rho = field.density(pts, radar_ranges=radar_ranges, _box=box, _seg=(seg, e0, e1))
+    dl = (length / n)[seg]
+    exposure = np.bincount(seg, weights=rho * dl, minlength=S)
+    high = np.bincount(seg, weights=(rho > 0.0) * dl, minlength=S)
+    hits = field.segments_hit_no_fly(a, b) if check_no_fly else np.zeros(S, dtype=bool)
+    return length, high, exposure, hits
 
 
 def _segments_hit_prisms(a: np.ndarray, b: np.ndarray, zones, boxes, edges) -> np.ndarray:

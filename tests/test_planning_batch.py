@@ -60,3 +60,25 @@ def test_large_batches_culled_per_segment_equal_segment_by_segment_costs():
         for x, y in zip(big, one):
             assert np.asarray(x[k : k + 1]).tobytes() == np.asarray(y).tobytes()
     assert np.count_nonzero(big[2]) > 50  # the batch sees threats at all
+
+
+def test_batches_split_into_sample_chunks_equal_one_batch_bit_for_bit(monkeypatch):
+    rng = np.random.default_rng(7)
+    field = _field(rng)
+    a = np.column_stack(
+        [rng.uniform(0, 60e3, 300), rng.uniform(-20e3, 20e3, 300), rng.uniform(300, 4000, 300)]
+    )
+    b = a + np.column_stack([rng.uniform(-6e3, 6e3, (300, 2)), rng.uniform(-300, 300, 300)])
+    b[5] = a[5] + np.array([50e3, 0.0, 0.0])  # one segment longer than a whole chunk
+    n = np.maximum(1, np.ceil(np.linalg.norm(b - a, axis=1) / field.sample_m).astype(int))
+    monkeypatch.setattr(threats, "_CHUNK_SAMPLES", 10**9)
+    whole = field.segment_costs(a, b)
+    calls = []
+    orig = threats._segment_integrals
+    monkeypatch.setattr(threats, "_segment_integrals", lambda *x: calls.append(x[1].shape[0]) or orig(*x))
+    monkeypatch.setattr(threats, "_CHUNK_SAMPLES", 300)
+    split = field.segment_costs(a, b)
+    assert len(calls) > n.sum() // 300 and sum(calls) == 300  # split, every segment once
+    for x, y in zip(whole, split):
+        assert x.dtype == y.dtype and x.tobytes() == y.tobytes()
+    assert np.count_nonzero(whole[2]) > 50
