@@ -1227,6 +1227,10 @@ def _plan_route(*args, **kw) -> Route:
     return _drive(_plan_route_gen(*args, **kw))
 
 
+#: Searches run in lockstep at most at once by :func:`_plan_routes` (bounds its memory).
+LOCKSTEP_WAVE = 256
+
+
 def _plan_routes(calls: Sequence[tuple[tuple, dict]]) -> list:
     """Several :func:`plan_route` calls ``(args, kwargs)`` with their smoothing and refinement
     run in lockstep (:func:`_drive_many`): the same routes, fewer integration calls.
@@ -1236,7 +1240,13 @@ def _plan_routes(calls: Sequence[tuple[tuple, dict]]) -> list:
     list of Route or PlanningError
         Each call's route, or the planning error it raised (other errors propagate).
     """
-    return _drive_many([_plan_route_gen(*a, **kw) for a, kw in calls])
+    out: list = []
+    # in waves: every live search holds its whole node set, and 3500 of them at once (the
+    # jammer allocation of raid_224) took gigabytes; a wave of a few hundred still shares
+    # the integration calls well
+    for i in range(0, len(calls), LOCKSTEP_WAVE):
+        out += _drive_many([_plan_route_gen(*a, **kw) for a, kw in calls[i : i + LOCKSTEP_WAVE]])
+    return out
 
 
 def planning_bounds(

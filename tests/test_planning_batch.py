@@ -4,9 +4,10 @@ the per-segment threat culling of large density batches against the dense evalua
 import math
 
 import numpy as np
+import pytest
 from decision_fields import random_field
 
-from decision import threats
+from decision import planning, threats
 from decision.allocation import UAV, Target, planner_estimator
 from decision.planning import PlannerConfig, PlatformLimits
 
@@ -19,7 +20,10 @@ def _field(rng):
     return random_field(rng, 3)
 
 
-def test_plan_many_gives_the_routes_of_one_by_one_planning_bit_for_bit():
+@pytest.mark.parametrize("wave", [256, 3])
+def test_plan_many_gives_the_routes_of_one_by_one_planning_bit_for_bit(monkeypatch, wave):
+    # wave 3: the 16 searches run in lockstep waves of 3 (and a last one of 1)
+    monkeypatch.setattr(planning, "LOCKSTEP_WAVE", wave)
     rng = np.random.default_rng(11)
     field = _field(rng)
     uavs = [UAV(f"u{i}", "B", (0.0, rng.uniform(-18e3, 18e3), ALT), heading_rad=0.3 * i) for i in range(4)]

@@ -684,62 +684,7 @@ class Engagement:
     def _update_tracks(
         self, t_s: float, pic: dict[str, np.ndarray], events: list[EngagementEvent]
     ) -> set[int]:
-        ids = [int(i) for i in pic["ids"]]
-        tracked_ids: set[int] = set()
-        for ri, rid in enumerate(self.radar_ids):
-            for ui, uid in enumerate(ids):
-                key = (ri, uid)
-                rng_m = float(pic["range_m"][ri, ui])
-                if pic["detected"][ri, ui]:
-                    self._jammed.discard(key)
-                    if key not in self._first_detect:
-                        self._first_detect[key] = t_s
-                        events.append(
-                            EngagementEvent(
-                                t_s,
-                                "detected",
-                                uid,
-                                f"radar {rid} detects UAV {uid} at {rng_m:.0f} m",
-                                threat_id=rid,
-                                data={"range_m": rng_m, "sjnr_db": _db(pic["sjnr"][ri, ui])},
-                            )
-                        )
-                    if t_s - self._first_detect[key] >= self.params.dwell_s:
-                        if key not in self._tracked:
-                            self._tracked.add(key)
-                            events.append(
-                                EngagementEvent(
-                                    t_s,
-                                    "tracked",
-                                    uid,
-                                    f"radar {rid} tracks UAV {uid} at {rng_m:.0f} m",
-                                    threat_id=rid,
-                                    data={"range_m": rng_m},
-                                )
-                            )
-                        tracked_ids.add(uid)
-                else:
-                    self._first_detect.pop(key, None)
-                    self._tracked.discard(key)
-                    if pic["jammed"][ri, ui] and key not in self._jammed:
-                        self._jammed.add(key)
-                        events.append(
-                            EngagementEvent(
-                                t_s,
-                                "jammed",
-                                uid,
-                                f"radar {rid} is jammed and cannot see UAV {uid} at {rng_m:.0f} m",
-                                threat_id=rid,
-                                data={
-                                    "range_m": rng_m,
-                                    "snr_db": _db(pic["snr"][ri, ui]),
-                                    "sjnr_db": _db(pic["sjnr"][ri, ui]),
-                                },
-                            )
-                        )
-                    elif not pic["jammed"][ri, ui]:
-                        self._jammed.discard(key)
-        return tracked_ids
+        return _update_tracks(self, t_s, pic, events)
 
     def _fire(
         self, t_s: float, uavs: Mapping[int, EngagedUAV], tracked_ids: set[int], events: list[EngagementEvent]
@@ -852,6 +797,79 @@ class Engagement:
     def is_tracked(self, uav_id: int) -> bool:
         """Whether any radar held a track on ``uav_id`` at the last step."""
         return any(uid == uav_id for _, uid in self._tracked)
+
+
+def _update_tracks(
+    eng: Engagement, t_s: float, pic: dict[str, np.ndarray], events: list[EngagementEvent]
+) -> set[int]:
+    """:meth:`Engagement._update_tracks`: detections, tracks (after the dwell) and jamming of every
+    radar x UAV pair of the picture ``pic``; appends the events, returns the tracked UAV ids."""
+    ids = [int(i) for i in pic["ids"]]
+    tracked_ids: set[int] = set()
+    # Only pairs detected, jammed or remembered in a track state can change anything; the
+    # rest of the radars x UAVs grid (most of it at scale) is a no-op, so it is skipped.
+    # np.nonzero walks the mask in the order of the nested radar / UAV loops it replaces.
+    mask = pic["detected"] | pic["jammed"]
+    col = {uid: ui for ui, uid in enumerate(ids)}
+    for ri, uid in [*eng._first_detect, *eng._tracked, *eng._jammed]:
+        ui = col.get(uid)
+        if ui is not None:
+            mask[ri, ui] = True
+    rids = eng.radar_ids
+    for ri, ui in zip(*(a.tolist() for a in np.nonzero(mask))):
+        rid, uid = rids[ri], ids[ui]
+        key = (ri, uid)
+        rng_m = float(pic["range_m"][ri, ui])
+        if pic["detected"][ri, ui]:
+            eng._jammed.discard(key)
+            if key not in eng._first_detect:
+                eng._first_detect[key] = t_s
+                events.append(
+                    EngagementEvent(
+                        t_s,
+                        "detected",
+                        uid,
+                        f"radar {rid} detects UAV {uid} at {rng_m:.0f} m",
+                        threat_id=rid,
+                        data={"range_m": rng_m, "sjnr_db": _db(pic["sjnr"][ri, ui])},
+                    )
+                )
+            if t_s - eng._first_detect[key] >= eng.params.dwell_s:
+                if key not in eng._tracked:
+                    eng._tracked.add(key)
+                    events.append(
+                        EngagementEvent(
+                            t_s,
+                            "tracked",
+                            uid,
+                            f"radar {rid} tracks UAV {uid} at {rng_m:.0f} m",
+                            threat_id=rid,
+                            data={"range_m": rng_m},
+                        )
+                    )
+                tracked_ids.add(uid)
+        else:
+            eng._first_detect.pop(key, None)
+            eng._tracked.discard(key)
+            if pic["jammed"][ri, ui] and key not in eng._jammed:
+                eng._jammed.add(key)
+                events.append(
+                    EngagementEvent(
+                        t_s,
+                        "jammed",
+                        uid,
+                        f"radar {rid} is jammed and cannot see UAV {uid} at {rng_m:.0f} m",
+                        threat_id=rid,
+                        data={
+                            "range_m": rng_m,
+                            "snr_db": _db(pic["snr"][ri, ui]),
+                            "sjnr_db": _db(pic["sjnr"][ri, ui]),
+                        },
+                    )
+                )
+            elif not pic["jammed"][ri, ui]:
+                eng._jammed.discard(key)
+    return tracked_ids
 
 
 def _db(x: float) -> float:
