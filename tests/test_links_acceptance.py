@@ -47,13 +47,6 @@ def _check_coordination(s: dict) -> None:
     assert all(d >= 0.0 for d in co["t_a_delivery_delay_s"].values())
 
 
-@pytest.mark.xfail(
-    reason="measured 2026-12-22 (branch formwind, moving-air formation guidance): assembles in "
-    "427 s, but the true slot RMS straight is 9.1 m (> 8; 8.6 m on the estimates), 6 separation "
-    "events, true min separation 17.6 m; the turbulence is one uncorrelated stream per aircraft "
-    "(README), which the link's 0.2 s latency and the tactical estimates add to",
-    strict=False,
-)
 def test_formation_demo_degraded(monkeypatch):
     s, truth_rms, min_sep = _fly(
         monkeypatch, "formation_demo", overrides={**DEGRADED, **moving_air_overrides()}
