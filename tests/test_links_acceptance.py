@@ -76,12 +76,6 @@ def test_mini_raid_degraded_two_strikers_per_target(monkeypatch, tmp_path):
     assert spreads and max(spreads.values()) <= 2.0, spreads
 
 
-@pytest.mark.xfail(
-    reason="measured 2026-12-20 (63 min under load): completed, but neither group assembles in "
-    "light turbulence (also without the link), strikes come ~700 s late after re-allocations, one "
-    "recorded arrival per target; MCAP spreads over assigned strikers T1 320.9 s, T3 0.11 s, T4 6.7 s",
-    strict=False,
-)
 def test_paper_scenario1_degraded(monkeypatch, tmp_path):
     raw = _degraded_raw("paper_scenario1")
     # The formations' air: one shared turbulence field, and the moving-air formation guidance.
