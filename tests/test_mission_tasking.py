@@ -217,3 +217,35 @@ def test_routes_after_the_split_start_on_each_uavs_own_layer():
     assert w1[0, 2] == ctx.layer_alt[1] and w2[0, 2] == ctx.layer_alt[2]
     # every waypoint of one at least 30 m below every waypoint of the other: no crossing
     assert w2[:, 2].min() - w1[:, 2].max() >= 30.0, (w1[:, 2], w2[:, 2])
+
+
+def test_striker_within_the_commit_window_keeps_its_target_in_a_reallocation():
+    """Issue 11 (paper scenario 1, wind from 105 deg): T1 destroyed at 1854.8 s re-allocated
+    the pair of T4 4 s before its t_a, and T4 was struck 40.6 s apart. A striker within
+    ``commit_window_s`` of its arrival keeps its target; with the window at 0 the freed
+    striker takes T2 from it (the old behaviour, so this test can fail)."""
+    import dataclasses
+
+    for window_s in (60.0, 0.0):
+        ctx, log, tasking, alloc, arrival = _mission(
+            [[0.0, 0.0, 2000.0], [1000.0, 3000.0, 2000.0]],
+            {1: "B", 2: "B"},
+            [("T1", [5000.0, 0.0, 0.0], 1.0), ("T2", [5000.0, 3000.0, 0.0], 1.0)],
+        )
+        ctx.spec = dataclasses.replace(ctx.spec, commit_window_s=window_s)
+        _split_all(ctx, tasking)
+        assert ctx.tasks[1].target == "T1" and ctx.tasks[2].target == "T2"
+        ctx.t_s = 1854.8
+        ctx.tasks[2].t_a = ctx.targets["T2"].t_a = 1858.7
+        ctx.targets["T1"].destroyed_t = 1854.8
+        phase2 = ctx.tasks[2].phase
+        tasking.free_strikers("T1")
+        if window_s:
+            assert ctx.tasks[2].target == "T2" and ctx.targets["T2"].assigned == [2]
+            assert ctx.tasks[2].phase == phase2 and arrival.coordinated == []
+            held = [e for e in log if e[1] == "reallocation" and "keep T2" in e[2]]
+            assert held and "UAVs [2]" in held[0][2]
+        else:
+            assert ctx.tasks[1].target == "T2" and ctx.tasks[2].target is None
+            assert arrival.coordinated == ["T2"]
+        assert ctx.tasks[int(window_s == 0.0) + 1].phase == "egress"

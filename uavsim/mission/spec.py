@@ -27,6 +27,8 @@ Schema (ENU metres about the scenario origin, seconds, m/s, degrees where named)
     munitions = 1                # weapons each striker (class B) carries; > 1 enables re-attack
     bda_delay_s = 20.0           # battle-damage assessment: wait this long after a release
                                  # before a missed target is re-allocated (re-attack)
+    commit_window_s = 60.0       # a striker this close to its coordinated arrival keeps its
+                                 # target when strikers are re-allocated
 
     [mission.planner]            # decision.planning limits and search settings
     leg_m = 2000.0
@@ -174,6 +176,7 @@ class MissionSpec:
     coordination: str = "eta"  # eta | none (baseline)
     munitions: int = 1  # weapons per striker; more than one anywhere enables re-attack
     bda_delay_s: float = 20.0  # battle-damage assessment delay after a release [s]
+    commit_window_s: float = 60.0  # a striker this close to its t_a keeps its target [s]
 
     @property
     def reattack(self) -> bool:
@@ -271,6 +274,7 @@ def parse_mission(sc: Scenario) -> MissionSpec:
         coordination=m.coordination,
         munitions=m.munitions,
         bda_delay_s=m.bda_delay_s,
+        commit_window_s=m.commit_window_s,
     )
 
 

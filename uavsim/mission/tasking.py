@@ -233,15 +233,59 @@ class Tasking:
                 out.append((u, m.state.pos_enu_m.copy(), m.state.course_rad))
         return out
 
+    def committed(self, cands: list[Candidate]) -> dict[int, str]:
+        """Strikers among ``cands`` that keep their targets in a re-allocation: uid -> target.
+
+        A target is held when one of its strikers is within ``commit_window_s`` of its
+        coordinated arrival; every striker of a held target keeps it. Why: a pair re-allocated
+        seconds before t_a cannot be re-coordinated (eqs. 1-6) in the time left, and a
+        striker brought in from farther away then arrives tens of seconds after the one that
+        stayed (issue 11, paper scenario 1 in wind: 40.6 s at one target).
+        """
+        ctx = self.ctx
+        window_s = ctx.spec.commit_window_s
+        if window_s <= 0.0:
+            return {}
+        held = {
+            t.target
+            for u, _, _ in cands
+            if (t := ctx.tasks[u]).role == "striker"
+            and t.target in ctx.targets
+            and t.t_a is not None
+            and t.t_a - ctx.t_s <= window_s
+        }
+        return {u: t.target for u, _, _ in cands if (t := ctx.tasks[u]).target in held and t.target}
+
     def reallocate(self, reason: str) -> None:
-        """Re-allocate the free strikers to the standing targets; re-coordinate what changed."""
+        """Re-allocate the free strikers to the standing targets; re-coordinate what changed.
+
+        Targets held by :meth:`committed` strikers are left out and keep their strikers.
+        """
         ctx = self.ctx
         cands = self.strikers_free()
         if not cands:
             ctx.log("reallocation", f"{reason}: no striker left to re-allocate")
             return
+        pinned = self.committed(cands)
+        targets = None
+        if pinned:
+            held = sorted(set(pinned.values()))
+            targets = [t for t in ctx.targets.values() if t.destroyed_t is None and t.id not in held]
+            cands = [c for c in cands if c[0] not in pinned]
+            ctx.log(
+                "reallocation",
+                f"{reason}: UAVs {sorted(pinned)} are within {ctx.spec.commit_window_s:g} s of their "
+                f"arrival and keep {', '.join(held)}",
+                None,
+                {"held_targets": held},
+            )
         before = {u: ctx.tasks[u].target for u, _, _ in cands}
-        result = self.allocator.allocate_strikers(cands, reason=reason)
+        if cands and (targets is None or targets):
+            result = self.allocator.allocate_strikers(cands, reason=reason, targets=targets)
+        else:
+            result = {}
+            for u, _, _ in cands:
+                self.unassign(u)
         changed = sorted(
             {t for u, t in result.items() if before.get(u) != t}
             | {t for u, t in before.items() if t and result.get(u) != t}
@@ -267,6 +311,14 @@ class Tasking:
         for tid in changed:
             if tid in ctx.targets and ctx.targets[tid].destroyed_t is None:
                 self.arrival.coordinate(tid)
+
+    def unassign(self, uid: int) -> None:
+        """Striker ``uid`` is left without a target (none is open to it): held in reserve."""
+        ctx = self.ctx
+        task = ctx.tasks[uid]
+        if task.target in ctx.targets and uid in ctx.targets[task.target].assigned:
+            ctx.targets[task.target].assigned.remove(uid)
+        task.role, task.target = "reserve", None
 
     def free_strikers(self, tid: str) -> None:
         """A destroyed target frees strikers still flying to it: re-allocate them."""

@@ -189,6 +189,17 @@ class MissionSection:
         },
     )
 
+    commit_window_s: float = field(
+        default=60.0,
+        metadata={
+            "unit": "s",
+            "min": 0.0,
+            "max": 3600.0,
+            "doc": "A striker this close to its coordinated arrival keeps its target when strikers "
+            "are re-allocated (0: never held).",
+        },
+    )
+
     def __post_init__(self) -> None:
         if self.v_min_mps >= self.v_max_mps:
             raise ValueError(f"v_min_mps: must be below v_max_mps ({self.v_max_mps}), got {self.v_min_mps}")
