@@ -237,6 +237,7 @@ def test_striker_within_the_commit_window_keeps_its_target_in_a_reallocation():
         assert ctx.tasks[1].target == "T1" and ctx.tasks[2].target == "T2"
         ctx.t_s = 1854.8
         ctx.tasks[2].t_a = ctx.targets["T2"].t_a = 1858.7
+        ctx.tasks[1].t_a = 1854.8  # at its arrival too, but its target is gone: it is freed
         ctx.targets["T1"].destroyed_t = 1854.8
         phase2 = ctx.tasks[2].phase
         tasking.free_strikers("T1")

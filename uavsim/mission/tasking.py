@@ -251,6 +251,7 @@ class Tasking:
             for u, _, _ in cands
             if (t := ctx.tasks[u]).role == "striker"
             and t.target in ctx.targets
+            and ctx.targets[t.target].destroyed_t is None
             and t.t_a is not None
             and t.t_a - ctx.t_s <= window_s
         }
