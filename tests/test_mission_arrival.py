@@ -89,3 +89,23 @@ def test_no_coordination_while_a_striker_is_still_in_formation():
 def test_spec_margin_is_applied_to_both_ends():
     spec = dataclasses.replace(mini_spec(), v_min_mps=30.0, v_max_mps=60.0)
     assert spec.v_min_mps + ETA_SPEED_MARGIN_MPS < spec.v_max_mps - ETA_SPEED_MARGIN_MPS
+
+
+def test_a_later_coordination_on_the_same_target_is_a_second_strike_not_a_late_arrival():
+    """Paper scenario 1 in wind (case 1): UAVs 29 and 30 struck T2 together and missed; a
+    spare striker re-tasked to T2 100 s later flew a new coordination. The summary said
+    the arrival spread at T2 was 205.9 s; per coordination it is 0.0 s."""
+    from uavsim.mission.report import coordinated_spread
+
+    ctx, _, arr, _ = _ctx([4000.0, 5000.0])
+    ctx.t_s = 100.0
+    arr.coordinate("T1")
+    assert [ctx.tasks[u].coordination for u in (1, 2)] == [1, 1]
+    ctx.targets["T1"].assigned.remove(1)
+    arr.coordinate("T1")  # the target's second coordination: only UAV 2 flies it
+    assert ctx.tasks[1].coordination == 1 and ctx.tasks[2].coordination == 2
+    arrivals = {29: 1905.5, 30: 1905.6, 13: 2111.4}
+    assert coordinated_spread(arrivals, {29: 1, 30: 1, 13: 2}) == pytest.approx(0.1)
+    assert coordinated_spread(arrivals, {29: 1, 30: 2, 13: 2}) == pytest.approx(205.8)
+    assert coordinated_spread(arrivals, {}) == pytest.approx(205.9)  # one coordination: all of them
+    assert coordinated_spread({29: 1.0}, {29: 1}) is None

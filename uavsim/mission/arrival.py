@@ -138,11 +138,13 @@ class EtaArrivalCoordinator:
                 "total_cost": plan.total_cost,
             },
         )
+        tgt.coordinations += 1
         for s in plan.schedules:
             task = ctx.tasks[int(s.uav_id)]
             m = ctx.member(task.uid)
             assert task.tracker is not None
             task.t_a = tgt.t_a
+            task.coordination = tgt.coordinations
             task.phase = "ingress"
             task.tracker.speed_override_mps = s.speed_mps
             task.loiter_until = None

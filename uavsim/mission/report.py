@@ -65,6 +65,33 @@ def _spread(arrivals: dict[int, float]) -> float | None:
     return round(max(vals) - min(vals), 3) if len(vals) >= 2 else None
 
 
+def coordinated_spread(arrivals: dict[int, float], coordination: dict[int, int]) -> float | None:
+    """Worst arrival spread [s] among strikers that flew the same coordination (eqs. 1-6).
+
+    A striker re-tasked to a target after an earlier strike on it missed flies a new
+    coordination with a new t_a: its arrival is a second strike, not a late arrival of the
+    first (a mission that re-sent a spare striker 200 s later reported a 206 s spread).
+
+    Parameters
+    ----------
+    arrivals : dict
+        uid -> arrival time [s].
+    coordination : dict
+        uid -> the coordination it flew (uids missing from it count as coordination 0).
+
+    Returns
+    -------
+    float or None
+        Largest ``max - min`` [s] over the coordinations with at least two arrivals, rounded
+        to 1 ms; None when no coordination had two.
+    """
+    groups: dict[int, list[float]] = {}
+    for u, t in arrivals.items():
+        groups.setdefault(coordination.get(u, 0), []).append(t)
+    spreads = [max(v) - min(v) for v in groups.values() if len(v) >= 2]
+    return round(max(spreads), 3) if spreads else None
+
+
 def mission_summary(
     ctx: MissionContext,
     sim_time_s: float,
@@ -108,7 +135,7 @@ def mission_summary(
             "planned_t_a_s": None if t_a0 is None else round(t_a0, 3),
             "rule": t.eta_rule,
             "n_arrived": len(vals),
-            "arrival_spread_s": round(max(vals) - min(vals), 3) if len(vals) >= 2 else None,
+            "arrival_spread_s": coordinated_spread(t.arrivals, t.arrival_coordination),
         }
     spreads = [e["arrival_spread_s"] for e in eta.values() if e["arrival_spread_s"] is not None]
     if "pairs" in allocation and "flown" not in allocation:  # no re-match moved anyone

@@ -64,6 +64,7 @@ class Task:
     leaving: bool = False  # an operator or the fuel check sent it home: not a strike candidate
     munitions: int = 1  # weapons left (a striker releases one per pass)
     wave: int = 0  # which attack wave on its target it flies (0: the first strike)
+    coordination: int = 0  # which arrival coordination of its target it flies (TargetState.coordinations)
 
 
 @dataclass
@@ -99,6 +100,8 @@ class TargetState:
     wave_arrivals: dict[int, dict[int, float]] = field(default_factory=dict)  # wave -> uid -> t [s]
     wave_t_a: dict[int, float] = field(default_factory=dict)  # wave -> coordinated t_a [s]
     bda_at: float | None = None  # battle-damage assessment due at this time [s]
+    coordinations: int = 0  # arrival coordinations (eqs. 1-6) run on this target so far
+    arrival_coordination: dict[int, int] = field(default_factory=dict)  # uid -> coordination flown
 
 
 @dataclass(frozen=True)
