@@ -70,3 +70,29 @@ def test_timeout_leaves_the_orbit_and_orbit_note():
     part.leader_command(fs, 50.0, UAVState(), 0.1)
     assert fs.phase == "route"
     assert OrbitAssembly.orbit_note(_fs(AssemblySpec(np.zeros(3), radius_m=5000.0))) is None
+
+
+def test_moving_air_guidance_rolls_out_closer_to_the_route():
+    """The 10 deg exit tolerance, and 2 deg with the moving-air guidance (a 10 deg roll-out
+    kink at 50 m/s over the ground threw the rear row of formation_demo into its neighbours)."""
+    import dataclasses
+
+    from uavsim.formation.assembly import MOVING_AIR_EXIT_TOL_RAD
+
+    asm = AssemblySpec(np.array([0.0, 0.0, 1000.0]), radius_m=1500.0)
+    off_deg = 5.0  # course 5 deg short of the bearing to the waypoint (due north)
+    for tau, rolls_out in ((0.0, True), (2.0, False)):
+        fs = _fs(asm)
+        fs.params = dataclasses.replace(PARAMS, ground_speed_tau_s=tau)
+        fs.log.assembly_time_s = 0.0
+        part = OrbitAssembly({1: AP()}, None, lambda tr: tr.waypoints[1])
+        lead = UAVState(pos_enu_m=np.array([0.0, 0.0, 1000.0]), course_rad=math.radians(90.0 - off_deg))
+        part.leader_command(fs, 1.0, lead, 0.1)
+        assert (fs.phase == "route") is rolls_out
+    fs = _fs(asm)
+    fs.params = dataclasses.replace(PARAMS, ground_speed_tau_s=2.0)
+    fs.log.assembly_time_s = 0.0
+    part = OrbitAssembly({1: AP()}, None, lambda tr: tr.waypoints[1])
+    inside = math.radians(90.0) - 0.9 * MOVING_AIR_EXIT_TOL_RAD
+    part.leader_command(fs, 1.0, UAVState(pos_enu_m=np.array([0.0, 0.0, 1000.0]), course_rad=inside), 0.1)
+    assert fs.phase == "route"

@@ -21,6 +21,12 @@ from uavsim.formation.group import AssemblySpec, FormationState
 from uavsim.formation.preview import min_feasible_orbit_radius, orbit_slot_speed_range
 from uavsim.formation.shapes import shape_offsets
 
+#: Moving-air guidance (``ground_speed_tau_s > 0``) rolls out of the orbit with the course at
+#: most this far off the route [rad]. At the 10 deg default, formation_demo in 10 m/s wind
+#: from 270 deg (50 m/s over the ground) rolled out 10 deg off, the leader took the error out
+#: in 3 s, and the rear row, 180 m back, was thrown 45 m sideways into its neighbours (11 m).
+MOVING_AIR_EXIT_TOL_RAD = math.radians(2.0)
+
 
 class OrbitAssembly:
     """The :class:`~uavsim.formation.parts.AssemblyPhase` of a group.
@@ -103,7 +109,10 @@ class OrbitAssembly:
             return True
         wp = np.asarray(self._next_waypoint(fs.tracker), dtype=float)
         brg = math.atan2(wp[1] - lead.pos_enu_m[1], wp[0] - lead.pos_enu_m[0])
-        return abs(wrap_pi(brg - lead.course_rad)) <= asm.exit_heading_tol_rad
+        tol = asm.exit_heading_tol_rad
+        if fs.params.ground_speed_tau_s > 0.0:
+            tol = min(tol, MOVING_AIR_EXIT_TOL_RAD)
+        return abs(wrap_pi(brg - lead.course_rad)) <= tol
 
     def record(self, fs: FormationState, t_s: float, worst_m: float) -> None:
         """Set ``fs.log.assembly_time_s`` once the worst slot error [m] has stayed below the
