@@ -69,3 +69,11 @@ def test_climb_limits_raised_while_joining_then_restored():
     j.end()
     assert aps[2].gains.climb_rate_max_mps == 2.0
     assert not LayeredJoin(30.0, enabled=False).active(_fs(3))
+
+
+def test_moving_air_guidance_keeps_the_route_climb_limit_while_joining():
+    fs = _fs(3)
+    fs.params = dataclasses.replace(PARAMS, ground_speed_tau_s=2.0)
+    aps = {m: AP() for m in (1, 2, 3)}
+    LayeredJoin(30.0, enabled=True).raise_climb_limits(fs, aps, 5.0)
+    assert all(aps[m].gains.climb_rate_max_mps == 2.0 for m in (1, 2, 3))

@@ -66,9 +66,15 @@ class LayeredJoin:
         self, fs: FormationState, autopilots: Mapping[int, Any], climb_mps: float | None
     ) -> None:
         """Faster height changes while joining in layers (``climb_mps`` [m/s]); the route
-        gains come back at :meth:`end`. Each wingman's autopilot gets its own copy."""
+        gains come back at :meth:`end`. Each wingman's autopilot gets its own copy.
+
+        Not with the moving-air guidance (``ground_speed_tau_s > 0``): a captured wingman
+        descending onto its slot at 5 m/s flies steeper than its idle glide, gains 3-4 m/s
+        of airspeed the throttle cannot take off, and overruns the slot (formation_demo,
+        10 m/s from 270 deg: 34 m past it, 26 m from the leader).
+        """
         self._autopilots = autopilots
-        if not self.active(fs) or climb_mps is None:
+        if not self.active(fs) or climb_mps is None or fs.params.ground_speed_tau_s > 0.0:
             return
         for m in fs.alive:
             gains = getattr(autopilots[m], "gains", None)
