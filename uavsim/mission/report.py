@@ -85,11 +85,11 @@ def coordinated_spread(arrivals: dict[int, float], coordination: dict[int, int])
         Largest ``max - min`` [s] over the coordinations with at least two arrivals, rounded
         to 1 ms; None when no coordination had two.
     """
-    groups: dict[int, list[float]] = {}
+    groups: dict[int, dict[int, float]] = {}
     for u, t in arrivals.items():
-        groups.setdefault(coordination.get(u, 0), []).append(t)
-    spreads = [max(v) - min(v) for v in groups.values() if len(v) >= 2]
-    return round(max(spreads), 3) if spreads else None
+        groups.setdefault(coordination.get(u, 0), {})[u] = t
+    spreads = [s for s in map(_spread, groups.values()) if s is not None]
+    return max(spreads) if spreads else None
 
 
 def mission_summary(
