@@ -127,8 +127,9 @@ def test_repair_subgraph_from_neighbours_equals_the_edge_list_one(seed):
         assert k == nodes.size
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_replan_after_popup_matches_a_fresh_plan_and_the_whole_map_optimum(seed):
+def _planned_with_popup_point(seed):
+    """A random field, a 40 km route across it, the state 20 % along it (position, heading,
+    flown distance) and the point 60 % along it where a pop-up appears."""
     rng = np.random.default_rng(100 + seed)
     field = _field(rng)
     s = np.array([0.0, rng.uniform(-8e3, 8e3), ALT])
@@ -136,7 +137,13 @@ def test_replan_after_popup_matches_a_fresh_plan_and_the_whole_map_optimum(seed)
     r = plan_route(field, s, math.atan2(g[1] - s[1], g[0] - s[0]), g, LIM, CFG)
     pos, hd, flown = _state_along(r, 0.2)
     c, _, _ = _state_along(r, 0.6)
-    f2 = field.with_added(radars=[Radar((c[0], c[1], 0.0), 4000.0, weight=3.0, id="popup")])
+    return field, g, r, pos, hd, flown, c
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_replan_after_popup_matches_a_fresh_plan_and_the_whole_map_optimum(seed):
+    field, g, r, pos, hd, flown, c = _planned_with_popup_point(seed)
+    f2 = _popup(field, "radar", c)
     r2 = replan(r, f2, pos, hd, LIM, CFG, flown_m=flown)
     assert r2.reuse in ("repaired", "scratch")
     repaired = r2.reuse == "repaired"
@@ -192,13 +199,7 @@ def test_replan_with_and_without_the_routes_cache_costs_a_fresh_plan(seed, kind)
     cost-to-go field (its cache) and one from the old field alone (no cache: the grid is
     rebuilt and the old legs costed up front) both cost what a fresh plan from the same state
     costs (within 3 %) and stay near the whole-map Dijkstra; constraints restated here."""
-    rng = np.random.default_rng(100 + seed)
-    field = _field(rng)
-    s = np.array([0.0, rng.uniform(-8e3, 8e3), ALT])
-    g = np.array([40e3, rng.uniform(-8e3, 8e3), ALT])
-    r = plan_route(field, s, math.atan2(g[1] - s[1], g[0] - s[0]), g, LIM, CFG)
-    pos, hd, flown = _state_along(r, 0.2)
-    c, _, _ = _state_along(r, 0.6)
+    field, g, r, pos, hd, flown, c = _planned_with_popup_point(seed)
     f2 = _popup(field, kind, c)
     fresh = plan_route(f2, pos, hd, g, LIM, CFG)
     ref = _reference(f2, planning_bounds(f2, [pos, g], CFG), 500.0, pos, g)
