@@ -140,7 +140,8 @@ class TaskFlight:
             arrivals = tgt.arrivals if task.wave == 0 else tgt.wave_arrivals.setdefault(task.wave, {})
             if task.uid not in arrivals and d <= spec.release_range_m:
                 arrivals[task.uid] = t_s
-                tgt.arrival_coordination[task.uid] = task.coordination
+                if task.wave == 0:  # the first strike's arrivals only (re-attack waves are apart)
+                    tgt.arrival_coordination[task.uid] = task.coordination
                 ctx.log(
                     "arrival",
                     f"UAV {task.uid} at {task.target} (t_a {task.t_a:.1f} s)"

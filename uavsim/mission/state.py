@@ -101,7 +101,8 @@ class TargetState:
     wave_t_a: dict[int, float] = field(default_factory=dict)  # wave -> coordinated t_a [s]
     bda_at: float | None = None  # battle-damage assessment due at this time [s]
     coordinations: int = 0  # arrival coordinations (eqs. 1-6) run on this target so far
-    arrival_coordination: dict[int, int] = field(default_factory=dict)  # uid -> coordination flown
+    # uid -> coordination flown, for ``arrivals`` (wave 0): a re-attack must not overwrite it
+    arrival_coordination: dict[int, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
