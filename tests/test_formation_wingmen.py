@@ -98,3 +98,80 @@ def test_reference_relays_to_nearest_heard_slot_towards_the_leader():
     fs.alive = [2, 3, 4]
     fs.leader = 2
     assert guide._choose_reference(fs, 4, 4.0, link) == 2 and link.notes == [4, 4, 4]
+
+
+def _reslot_case(tau_s: float, assembled: bool, z2: float, x3: float = -120.0):
+    """Leader flying east at 40 m/s. Wingmen 2 and 3 swap sides: 2 from the right rear to a
+    slot on the left (far mode), 3 from behind the leader to the right rear slot (near mode);
+    their moves cross. Wingman 2 starts at height ``z2``, 3 at ``x3`` east."""
+    p = FormationParams(
+        v_min_mps=30.0,
+        v_max_mps=55.0,
+        turn_feedforward=False,
+        ground_speed_tau_s=tau_s,
+        near_enter_m=100.0,
+        far_enter_m=150.0,
+    )
+    slots = {1: Slot(0.0, 0.0, 0.0), 2: Slot(-160.0, 60.0, 0.0), 3: Slot(60.0, 60.0, 0.0)}
+    group = GroupSpec("g", 1, {m: "ew_uav" for m in slots}, ShapeSpec("wedge", 60.0, 60.0), p)
+    fs = FormationState(group, p, group.shape, 1, [1, 2, 3], None, "route", slots=dict(slots))
+    fs.log.assembly_time_s = 100.0 if assembled else None
+    guide = InducedRoutes(p, [1, 2, 3], {})
+
+    def st(x: float, y: float, z: float) -> UAVState:
+        return UAVState(
+            pos_enu_m=np.array([x, y, z]),
+            vel_enu_mps=np.array([40.0, 0.0, 0.0]),
+            course_rad=0.0,
+            airspeed_mps=40.0,
+            groundspeed_mps=40.0,
+        )
+
+    states = {1: st(0.0, 0.0, 1000.0), 2: st(-60.0, -60.0, z2), 3: st(x3, 0.0, 1000.0)}
+    # formation frame [D_w, D_f] of where they are (leader heading east: right = south)
+    starts = {1: np.zeros(2), 2: np.array([60.0, 60.0]), 3: np.array([0.0, -x3])}
+    if tau_s > 0.0 and assembled:
+        guide.set_transit_heights(1, slots, starts=starts, clear_m=48.0)
+    else:
+        guide.set_transit_heights(1, slots)
+    routes, _, _ = guide.routes(fs, 0.0, states, [2, 3], 0.05)
+    return guide, routes, fs, states
+
+
+def _holds_place(route, x: float, y: float) -> bool:
+    d = route.b_enu_m[:2] - route.a_enu_m[:2]
+    return bool(
+        np.allclose(route.a_enu_m[:2], [x, y])
+        and abs(math.atan2(d[1], d[0])) < 1e-9
+        and route.v_cmd_mps == 40.0
+    )
+
+
+def test_moving_air_reslot_flies_crossing_moves_on_layers_reached_before_moving():
+    import dataclasses
+
+    from uavsim.formation.wingmen import LAYER_ARRIVE_M
+
+    guide, routes, fs, states = _reslot_case(2.0, True, 1000.0)
+    assert guide.mode(2) == "far" and guide.mode(3) == "near"
+    # 3 moves into the place 2 leaves: the longer move (2) keeps the slots' level, 3 gets +40 m
+    assert guide.transit_dh == {1: 0.0, 2: 0.0, 3: 40.0}
+    # 3 (near mode) flies at its slot's height + 40 m and keeps its place until there; 2,
+    # whose move 3's crosses, keeps its place on the slots' level meanwhile
+    assert routes[3].h_cmd_m == pytest.approx(1040.0) and _holds_place(routes[3], -120.0, 0.0)
+    assert routes[2].h_cmd_m == 1000.0 and _holds_place(routes[2], -60.0, -60.0)
+    # 3 on its layer: both move; within LAYER_ARRIVE_M of its slot 3 goes down to its height
+    states[3] = dataclasses.replace(states[3], pos_enu_m=np.array([-120.0, 0.0, 1037.0]))
+    routes, _, _ = guide.routes(fs, 1.0, states, [2, 3], 0.05)
+    assert routes[3].h_cmd_m == pytest.approx(1040.0) and not _holds_place(routes[3], -120.0, 0.0)
+    assert routes[2].h_cmd_m == 1000.0 and not _holds_place(routes[2], -60.0, -60.0)
+    states[3] = dataclasses.replace(
+        states[3], pos_enu_m=np.array([-60.0 - 0.8 * LAYER_ARRIVE_M, -60.0, 1040.0])
+    )
+    routes, _, _ = guide.routes(fs, 2.0, states, [2, 3], 0.05)
+    assert routes[3].h_cmd_m == pytest.approx(1000.0)
+    # still air, or the first join (assembly): the old transit heights, nobody holds
+    for tau, assembled in ((0.0, True), (2.0, False)):
+        guide, routes, _, _ = _reslot_case(tau, assembled, 1000.0)
+        assert guide.transit_dh[2] != 0.0 and guide.transit_dh[3] != 0.0
+        assert not _holds_place(routes[3], -120.0, 0.0) and routes[3].h_cmd_m == pytest.approx(1000.0)

@@ -195,7 +195,7 @@ class FormationController:
             thr, group.layered_join and avoid_m > 0.0, group.params.decision_filter_s
         )
         self.deconflictor: Deconflictor = deconflictor or RightOfWay(group.params, avoid_m, thr)
-        rs = Reslotting(self.guide, self.joiner, list(group.changes))
+        rs = Reslotting(self.guide, self.joiner, list(group.changes), clear_m=avoid_m)
         self.reslot: Reconfigurer = reslot or rs
         self.succession: Succession = succession or LeaderSuccession(
             rs if reslot is None else reslot,  # type: ignore[arg-type]

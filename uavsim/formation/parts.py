@@ -219,8 +219,14 @@ class WingmanGuide(Protocol):
         """
         ...
 
-    def set_transit_heights(self, leader: int, slots: Mapping[int, Slot]) -> None:
-        """Far-mode transit height offsets, distinct per wingman.
+    def set_transit_heights(
+        self,
+        leader: int,
+        slots: Mapping[int, Slot],
+        starts: Mapping[int, np.ndarray] | None = None,
+        clear_m: float = 0.0,
+    ) -> None:
+        """Far-mode transit height offsets, distinct per wingman, or re-slot layers.
 
         Parameters
         ----------
@@ -228,6 +234,11 @@ class WingmanGuide(Protocol):
             Leader id (offset 0).
         slots : mapping id -> Slot
             Every member's slot (eq. 9 offsets) [m].
+        starts : mapping id -> ndarray (2,), optional
+            Where each member is, formation frame ``[D_w, D_f]`` [m]: height layers only
+            for the moves that come within ``clear_m`` of each other (moving air).
+        clear_m : float
+            Clearance between moves [m].
         """
         ...
 

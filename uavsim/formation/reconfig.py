@@ -11,8 +11,11 @@ it was (the ``hand_over`` callback).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
+
+import numpy as np
 
 from uavsim.core.state import UAVState
 from uavsim.formation.geometry import FormationError
@@ -32,9 +35,11 @@ class Reslotting:
         Told of new slots (layer sides, capture radius).
     """
 
-    def __init__(self, guide: WingmanGuide, joiner: Joiner, changes: list[Any]):
+    def __init__(self, guide: WingmanGuide, joiner: Joiner, changes: list[Any], clear_m: float = 0.0):
         self._guide = guide
         self._joiner = joiner
+        #: Moving air: moves closer than this are flown on different height layers [m].
+        self.clear_m = clear_m
         self._pending = list(changes)
         self.active: Reconfig | None = None
 
@@ -49,7 +54,16 @@ class Reslotting:
         fs.slots.clear()
         fs.slots.update(new)
         self._joiner.on_relayout(fs, states)
-        self._guide.set_transit_heights(fs.leader, new)
+        if fs.params.ground_speed_tau_s > 0.0 and fs.log.assembly_time_s is not None:
+            # Moving air, a formed group: height layers only for the moves that cross
+            cos_h, sin_h = math.cos(lead.course_rad), math.sin(lead.course_rad)
+            starts = {}
+            for m in fs.alive:
+                off = states[m].pos_enu_m[:2] - lead.pos_enu_m[:2]
+                starts[m] = np.array([off[0] * sin_h - off[1] * cos_h, -(off[0] * cos_h + off[1] * sin_h)])
+            self._guide.set_transit_heights(fs.leader, new, starts=starts, clear_m=self.clear_m)
+        else:
+            self._guide.set_transit_heights(fs.leader, new)
 
     def start(self, fs: FormationState, t_s: float, kind: str, detail: str) -> None:
         """Open a reconfiguration of ``kind`` at ``t_s`` [s] (it supersedes an open one)."""

@@ -28,8 +28,16 @@ from uavsim.formation.geometry import (
     wind_estimate,
 )
 from uavsim.formation.group import FormationState
+from uavsim.formation.layers import reslot_layers
 from uavsim.formation.parts import LinkView
 from uavsim.formation.preview import leader_turn_rate, turn_rate_preview
+
+#: Moving air: a re-slotting wingman given a height layer (:mod:`uavsim.formation.layers`)
+#: keeps its place, at the reference's heading and ground speed, until it is within this of
+#: the layer [m]; only then does it move towards its new slot.
+LAYER_FIRST_TOL_M = 8.0
+#: ... and leaves the layer for its slot's height once this close to the slot horizontally [m].
+LAYER_ARRIVE_M = 40.0
 
 
 class InducedRoutes:
@@ -84,6 +92,13 @@ class InducedRoutes:
         #: Per wingman: low-passed wind estimate (east, north) [m/s] (moving air only).
         self.wind: dict[int, tuple[float, float]] = {}
         self._moving_air = params.ground_speed_tau_s > 0.0
+        #: Moving air: wingmen flying a re-slot on a height layer, those that have reached it,
+        #: and for each moving wingman the members whose moves its own crosses.
+        self._reslot: set[int] = set()
+        self._crosses: dict[int, set[int]] = {}
+        self._in_layer: set[int] = set()
+        #: This tick's reference heading [rad] and ground speed [m/s] of each wingman's slot.
+        self._ref_now: dict[int, tuple[float, float]] = {}
 
     def turn_rate(self, state: UAVState) -> float:
         """Rotation rate of a reference's slot frame (eq. 9 turns with its course) [rad/s], CCW +.
@@ -162,15 +177,40 @@ class InducedRoutes:
         """New slot: form on it again with a fresh d_k ramp (the relay keeps its mode: a
         slot close by is joined on the parallel route, a far one on the oriented)."""
         self.guidance[uid].d_k = 0.0
+        self._in_layer.discard(uid)
 
-    def set_transit_heights(self, leader: int, slots: Mapping[int, Slot]) -> None:
-        """Far-mode transit heights: distinct per wingman (alternating above / below the
+    def set_transit_heights(
+        self,
+        leader: int,
+        slots: Mapping[int, Slot],
+        starts: Mapping[int, np.ndarray] | None = None,
+        clear_m: float = 0.0,
+    ) -> None:
+        """Far-mode transit heights [m]: distinct per wingman (alternating above / below the
         slot, ordered by slot distance from the leader) so converging oriented routes cross
-        at different heights [m]."""
+        at different heights.
+
+        With ``starts`` (moving air, a group that has assembled: each wingman's position in
+        the formation frame, ``[D_w, D_f]`` [m]) the heights are the re-slot layers of
+        :func:`~uavsim.formation.layers.reslot_layers` instead: only moves whose paths come
+        within ``clear_m`` [m] of each other fly apart in height, and every wingman given a
+        layer flies its move on it (near mode too), reaching it before it moves sideways.
+        """
+        step = self.params.transit_height_step_m
+        if starts is not None:
+            goals = {m: slots[m].as_array()[:2] for m in slots if m != leader}
+            layers, crosses = reslot_layers(
+                {m: starts[m] for m in goals}, goals, clear_m, step, 0.5 * clear_m
+            )
+            self.transit_dh = {leader: 0.0, **layers}
+            self._reslot = {m for m, h in layers.items() if h != 0.0}
+            self._crosses = crosses
+            self._in_layer -= self._reslot
+            return
+        self._reslot, self._crosses = set(), {}
         order = sorted(
             (m for m in slots if m != leader), key=lambda m: (float(np.linalg.norm(slots[m].as_array())), m)
         )
-        step = self.params.transit_height_step_m
         self.transit_dh = {leader: 0.0}
         for k, m in enumerate(order):
             self.transit_dh[m] = step * ((k // 2) + 1) * (1.0 if k % 2 == 0 else -1.0)
@@ -226,6 +266,8 @@ class InducedRoutes:
             slot = fs.slots[m]
             se = slot_world[i]
             routes[m] = self._track(fs, m, st, se, slot, v_l, phi_l, (omega, omega_v, omega_l), dt_s)
+        if self._moving_air and fs.log.assembly_time_s is not None:
+            self._layer_first(wing, states, routes)
         return routes, slot_world, errs
 
     def _track(
@@ -274,7 +316,54 @@ class InducedRoutes:
             speed_band_mps=band,
         )
         fs.log.switches[m] = self.guidance[m].relay.switches
+        self._ref_now[m] = (phi_ref, v_ref)
         return route
+
+    def _layer_first(
+        self, wing: list[int], states: Mapping[int, UAVState], routes: dict[int, GuidanceRoute]
+    ) -> None:
+        """Moving air: a re-slotting wingman on a height layer changes height before it moves.
+
+        Turning for the new slot at once, in a box-to-wedge change, two neighbours crossed
+        26 m apart in height 8 s later, climbing and descending at 2-3 m/s (formation_demo,
+        wind from 60 deg). A wingman given a layer (:meth:`set_transit_heights`) flies its
+        move on it, in far and near mode alike, until within :data:`LAYER_ARRIVE_M` of its
+        slot. Every moving wingman keeps its place in the group (the reference's heading and
+        ground speed) until it and every move its own crosses are within
+        :data:`LAYER_FIRST_TOL_M` of their layers: a move on the slots' level that passed
+        the place of a wingman still climbing out of it closed to 18.5 m (wind from 0 deg).
+        """
+        if not self._crosses:
+            return
+        for m in wing:  # first who is on its layer (this tick's heights)
+            dh = self.transit_dh.get(m, 0.0)
+            if m not in self._reslot or dh == 0.0:
+                continue
+            r = routes[m]
+            if r.error_m <= LAYER_ARRIVE_M:
+                self._reslot.discard(m)  # at the slot: down (or up) to its height
+                continue
+            # far mode already flies the slot's height plus the layer; near mode the slot's
+            h = r.h_cmd_m + (dh if r.mode == "near" else 0.0)
+            r.h_cmd_m = h
+            r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h])
+            r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h])
+            if abs(float(states[m].pos_enu_m[2]) - h) <= LAYER_FIRST_TOL_M:
+                self._in_layer.add(m)
+        for m in wing:  # then who waits: a move before it, or one it crosses, is on its layer
+            if m not in self._crosses or routes[m].error_m <= LAYER_ARRIVE_M:
+                continue
+            pending = [n for n in ({m} | self._crosses[m]) if n in self._reslot and n not in self._in_layer]
+            if not pending:
+                continue
+            r, p = routes[m], states[m].pos_enu_m
+            h = r.h_cmd_m
+            phi, v = self._ref_now[m]
+            r.a_enu_m = np.array([float(p[0]), float(p[1]), h])
+            r.b_enu_m = np.array(
+                [float(p[0]) + 100.0 * math.cos(phi), float(p[1]) + 100.0 * math.sin(phi), h]
+            )
+            r.v_cmd_mps = v
 
     # ------------------------------------------------------------------ over a datalink
 
@@ -346,4 +435,6 @@ class InducedRoutes:
             # Eq. 9 relative to the reference (a rigid formation: slot m = slot ref + offset).
             se = slot_positions(est.pos_enu_m, phi, rel.as_array())[0]
             routes[m] = self._track(fs, m, st, se, rel, v, phi, (omega, omega_v, omega_l), dt_s)
+        if self._moving_air and fs.log.assembly_time_s is not None:
+            self._layer_first(wing, states, routes)
         return routes, slot_world, errs
