@@ -227,6 +227,84 @@ def test_a_striker_fallen_behind_slips_the_team_t_a_and_the_other_slows():
     assert task.tracker.speed_override_mps == pytest.approx(v_top, abs=1e-4)
 
 
+def _orbit_time_s(radius_m: float, va: float, wind: tuple[float, float]) -> float:
+    """A ground-fixed circle flown at airspeed ``va`` in a steady wind: the integral of
+    ds / V_g over the circle, V_g along the tangent from the wind triangle (midpoint rule)."""
+    th = (np.arange(20_000) + 0.5) * (2.0 * math.pi / 20_000)
+    tx, ty = -np.sin(th), np.cos(th)
+    along = wind[0] * tx + wind[1] * ty
+    cross = wind[0] * ty - wind[1] * tx
+    vg = along + np.sqrt(va**2 - cross**2)
+    return float(np.sum(radius_m * (2.0 * math.pi / 20_000) / vg))
+
+
+def test_a_striker_early_at_the_band_floor_holds_one_orbit_if_t_a_stays_in_reach():
+    ctx, task, arr = _striker_ctx(_wind(-W, 0.0))
+    spec = ctx.spec
+    ctx.layer_alt[1] = 2000.0
+    logged: list[str] = []
+    ctx.log = lambda kind, *rest: logged.append(kind)  # type: ignore[method-assign]
+    # 6000 m into the wind, 4000 m with it: 341 s at v_min, 217 s at v_max
+    t_min = 6000.0 / (spec.v_min_mps - W) + 4000.0 / (spec.v_min_mps + W)
+    t_top = 6000.0 / (spec.v_max_mps - W) + 4000.0 / (spec.v_max_mps + W)
+    t_orbit = _orbit_time_s(spec.jammer_orbit_radius_m, spec.v_min_mps, (-W, 0.0))
+    pos = ctx.member(1).state.pos_enu_m
+    task.t_a = 100.0 + t_min + 1.0  # 1 s early at the floor: inside the tolerance, no orbit
+    arr.hold_speed(task, task.tracker, pos, 100.0)
+    assert task.loiter_until is None and task.tracker.speed_override_mps == spec.v_min_mps
+    task.t_a = 100.0 + t_top + t_orbit - 1.0  # early, but an orbit would make it late
+    arr.hold_speed(task, task.tracker, pos, 100.0)
+    assert task.loiter_until is None and task.tracker.speed_override_mps == spec.v_min_mps
+    task.t_a = 100.0 + t_top + t_orbit + 30.0  # early, and an orbit still leaves 30 s in hand
+    arr.hold_speed(task, task.tracker, pos, 100.0)
+    assert task.loiter_until == pytest.approx(100.0 + t_orbit, rel=1e-3)
+    assert task.tracker.speed_override_mps == spec.v_min_mps
+    # the orbit starts where the striker is: its centre one radius to the left, on its layer
+    assert np.linalg.norm(task.hold_point[:2] - pos[:2]) == pytest.approx(spec.jammer_orbit_radius_m)
+    assert task.hold_point[2] == 2000.0
+    assert logged == ["loiter"]
+    # after it, the speed hold brings it to the release circle at t_a from the same place
+    task.loiter_until = None
+    arr.hold_speed(task, task.tracker, pos, task.t_a - t_top - 30.0)
+    v = task.tracker.speed_override_mps
+    assert 6000.0 / (v - W) + 4000.0 / (v + W) == pytest.approx(t_top + 30.0, rel=1e-6)
+
+
+def test_turn_back_is_the_arc_less_its_progress_along_the_leg():
+    from uavsim.mission.arrival import TURN_BACK_MIN_RAD, turn_back_m
+
+    r = 400.0
+    for dchi in (math.radians(45.0), math.radians(90.0), math.radians(140.0), math.pi):
+        # kinematic reference: fly the arc in small steps from heading dchi to the leg's (0)
+        n = 100_000
+        th = dchi - (np.arange(n) + 0.5) * (dchi / n)
+        ds = r * dchi / n
+        progress = float(np.sum(np.cos(th)) * ds)  # along the leg (east)
+        assert turn_back_m(dchi, 0.0, r) == pytest.approx(r * dchi - progress, rel=1e-6)
+        assert turn_back_m(-dchi + 2.0 * math.pi, 0.0, r) == pytest.approx(turn_back_m(dchi, 0.0, r))
+    assert turn_back_m(TURN_BACK_MIN_RAD * 0.99, 0.0, r) == 0.0
+
+
+def test_remaining_legs_count_the_turn_back_of_a_striker_heading_away():
+    from uavsim.mission.arrival import remaining_legs, turn_back_m
+
+    ctx, task, arr = _striker_ctx(_wind(-W, 0.0))
+    pos = ctx.member(1).state.pos_enu_m
+    plain, crs = remaining_legs(task.tracker, pos, 250.0)
+    aligned, _ = remaining_legs(task.tracker, pos, 250.0, turn_from=(0.0, 300.0))
+    assert aligned == plain  # on its way: nothing added
+    away, crs_away = remaining_legs(task.tracker, pos, 250.0, turn_from=(math.pi, 300.0))
+    assert away[1:] == plain and crs_away[1:] == crs and math.isnan(crs_away[0])
+    assert away[0] == pytest.approx(turn_back_m(math.pi, crs[0], 300.0)) == pytest.approx(300.0 * math.pi)
+    # the speed hold flies the turn too: heading away, it needs more airspeed for the same t_a
+    task.t_a = 100.0 + 300.0
+    arr.hold_speed(task, task.tracker, pos, 100.0)
+    v_aligned = task.tracker.speed_override_mps
+    ctx.member(1).state.course_rad = math.pi
+    arr.hold_speed(task, task.tracker, pos, 100.0)
+    assert task.tracker.speed_override_mps > v_aligned + 1.0
+
+
 def test_flown_wind_learns_the_along_track_shortfall_and_ignores_turns():
     from uavsim.mission.arrival import FLOWN_WIND_TAU_S
 

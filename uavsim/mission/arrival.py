@@ -21,6 +21,7 @@ from decision import eta as eta_mod
 from decision.errors import DecisionError
 from uavsim.flight.guidance import RouteTracker
 from uavsim.mission.planner import forecast_wind_enu, remaining_length_m, remaining_points
+from uavsim.mission.spec import MissionSpec
 from uavsim.mission.state import MissionContext, Task
 
 #: The ETA coordinator plans within the speed band shrunk by this on each side [m/s].
@@ -48,6 +49,15 @@ FLOWN_WIND_ON_TRACK_COS = 0.9
 
 #: ETA loiter options: up to this many holding orbits widen a striker's arrival-time set.
 MAX_LOITER_ORBITS = 3
+
+#: In wind: a striker whose course is more than this off its way to the next waypoint (the
+#: end of a holding orbit, a re-plan behind it) counts the turn back onto it [rad].
+TURN_BACK_MIN_RAD = math.radians(30.0)
+
+#: In wind: a striker that would still be this early at the floor of its band (its team's
+#: ``t_a`` slipped for a partner behind in the air) flies one holding orbit where it is, if
+#: it can still make ``t_a`` after it [s].
+EARLY_LOITER_S = 2.0
 
 
 class EtaArrivalCoordinator:
@@ -95,7 +105,15 @@ class EtaArrivalCoordinator:
                 )
             else:  # legs with their courses, so eqs. 1-6 use the ground speed along each
                 routes = windy_route_options(
-                    task.tracker, m.state.pos_enu_m, spec.release_range_m, high, loop
+                    task.tracker,
+                    m.state.pos_enu_m,
+                    spec.release_range_m,
+                    high,
+                    loop,
+                    turn_from=(
+                        m.state.course_rad,
+                        turn_radius_m(task.tracker, _band(m.state.airspeed_mps, spec)),
+                    ),
                 )
             # plan inside the speed band by a margin, so the in-flight speed hold has the
             # authority to absorb turn geometry and acceleration time
@@ -226,7 +244,13 @@ class EtaArrivalCoordinator:
             # (as the ETA planned it): holding the time on the current leg's ground speed alone
             # would fly fast into a headwind leg and slow on the tailwind one after, and run
             # into the band's limits
-            lengths, courses = remaining_legs(tracker, pos_enu_m, spec.release_range_m)
+            st = self.ctx.member(task.uid).state
+            lengths, courses = remaining_legs(
+                tracker,
+                pos_enu_m,
+                spec.release_range_m,
+                turn_from=(st.course_rad, turn_radius_m(tracker, _band(st.airspeed_mps, spec))),
+            )
             r = eta_mod.RouteOption(float(sum(lengths)), 0.0, tuple(lengths), leg_course_rad=tuple(courses))
             wind = self.flown_wind(task.uid, courses[0], wind, t_s)
             # a striker that would need more than v_max less the turbulence reserve has fallen
@@ -237,8 +261,55 @@ class EtaArrivalCoordinator:
             if late > 0.0 and math.isfinite(late):
                 self.slip(task, late)
                 left += late
+            elif self._loiter_if_early(task, r, left, v_top, wind, pos_enu_m, t_s):
+                return
             v = eta_mod.airspeed_for_time(r, left, spec.v_min_mps, spec.v_max_mps, wind)
         tracker.speed_override_mps = min(max(v, spec.v_min_mps), spec.v_max_mps)
+
+    def _loiter_if_early(
+        self,
+        task: Task,
+        r: eta_mod.RouteOption,
+        left_s: float,
+        v_top_mps: float,
+        wind: tuple[float, float],
+        pos_enu_m: np.ndarray,
+        t_s: float,
+    ) -> bool:
+        """A striker early even at ``v_min`` flies one holding orbit, if ``t_a`` stays in reach.
+
+        The speed hold cannot wait below the band's floor: after a partner slipped the team's
+        ``t_a`` by 12.6 s, a striker already near the floor downwind arrived 15 s early and
+        alone (paper scenario 1, 10 m/s from 50 deg). When the legs left ``r`` take more than
+        :data:`EARLY_LOITER_S` less than the time left ``left_s`` [s] at ``v_min``, and one orbit
+        at ``v_min`` plus the legs at ``v_top_mps`` [m/s] still fit in it, the striker orbits
+        here (on its layer, as the ETA's loiter options do) and the speed hold takes over
+        again after it. Returns whether it does.
+        """
+        spec = self.ctx.spec
+        early = left_s - eta_mod.travel_time_s(r, spec.v_min_mps, wind)
+        if not (early > EARLY_LOITER_S and math.isfinite(early)):
+            return False
+        loop = 2.0 * math.pi * spec.jammer_orbit_radius_m
+        orbit = eta_mod.RouteOption(loop, 0.0, (loop,), leg_course_rad=(math.nan,))
+        t_orbit = eta_mod.travel_time_s(orbit, spec.v_min_mps, wind)
+        if not eta_mod.travel_time_s(r, v_top_mps, wind) + t_orbit <= left_s:
+            return False  # too close: it arrives early (nothing in reach can wait for the team)
+        assert task.tracker is not None
+        st = self.ctx.member(task.uid).state
+        task.loiter_until = t_s + t_orbit
+        task.tracker.speed_override_mps = spec.v_min_mps
+        left = np.array([-math.sin(st.course_rad), math.cos(st.course_rad)])
+        task.hold_point = np.array(
+            [*(pos_enu_m[:2] + spec.jammer_orbit_radius_m * left), self.ctx.layer_alt[task.uid]]
+        )
+        self.ctx.log(
+            "loiter",
+            f"UAV {task.uid} holds 1 orbit: {early:.1f} s early for {task.target} at its band's floor",
+            task.uid,
+            {"orbits": 1, "until_s": task.loiter_until, "early_s": early},
+        )
+        return True
 
     def flown_wind(
         self, uid: int, course_rad: float, forecast: tuple[float, float], t_s: float
@@ -331,7 +402,12 @@ class EtaArrivalCoordinator:
 
 
 def windy_route_options(
-    tracker: RouteTracker, pos_enu_m: np.ndarray, release_m: float, high_m: float, loop_m: float
+    tracker: RouteTracker,
+    pos_enu_m: np.ndarray,
+    release_m: float,
+    high_m: float,
+    loop_m: float,
+    turn_from: tuple[float, float] | None = None,
 ) -> tuple[eta_mod.RouteOption, ...]:
     """The ETA route options of :meth:`EtaArrivalCoordinator.coordinate` with leg courses (for wind).
 
@@ -347,13 +423,16 @@ def windy_route_options(
         Length in the high-threat area, L_h (eq. 2) [m].
     loop_m : float
         Length of one holding orbit [m].
+    turn_from : (course [rad], turn radius [m]), optional
+        The striker's course and turn radius: the turn back onto the route is counted
+        (:func:`remaining_legs`).
 
     Returns
     -------
     tuple of RouteOption
         The direct route and the same after 1..MAX_LOITER_ORBITS orbits.
     """
-    lengths, courses = remaining_legs(tracker, pos_enu_m, release_m)
+    lengths, courses = remaining_legs(tracker, pos_enu_m, release_m, turn_from=turn_from)
     rem = float(sum(lengths))
     high = min(high_m, rem)
     out = []
@@ -366,12 +445,56 @@ def windy_route_options(
     return tuple(out)
 
 
+def _band(v_mps: float, spec: MissionSpec) -> float:
+    """``v_mps`` clipped to the strikers' speed band ``spec.v_min_mps..v_max_mps`` [m/s]."""
+    return min(max(float(v_mps), spec.v_min_mps), spec.v_max_mps)
+
+
+def turn_radius_m(tracker: RouteTracker, v_mps: float) -> float:
+    """Radius [m] of the route tracker's turns at ``v_mps`` [m/s]: ``V^2 / (g tan(bank))`` at its
+    autopilot's turn bank (28 deg when the autopilot does not say)."""
+    bank = float(getattr(getattr(tracker.autopilot, "gains", None), "turn_bank_rad", math.radians(28.0)))
+    return v_mps * v_mps / (9.80665 * math.tan(bank))
+
+
+def turn_back_m(course_rad: float, leg_course_rad: float, radius_m: float) -> float:
+    """Path lost turning from ``course_rad`` onto a leg of course ``leg_course_rad`` [rad] at
+    radius ``radius_m`` [m]: the arc ``R dchi`` less its progress along the leg ``R sin dchi``
+    (dchi the heading change, at most pi) [m]; 0 below :data:`TURN_BACK_MIN_RAD`.
+
+    Parameters
+    ----------
+    course_rad, leg_course_rad : float
+        The aircraft's and the leg's ground course [rad, ENU from east, CCW].
+    radius_m : float
+        Turn radius [m].
+
+    Returns
+    -------
+    float
+        Extra path [m] (>= 0).
+    """
+    dchi = abs(math.remainder(course_rad - leg_course_rad, 2.0 * math.pi))
+    if dchi <= TURN_BACK_MIN_RAD:
+        return 0.0
+    return radius_m * (dchi - math.sin(dchi))
+
+
 def remaining_legs(
-    tracker: RouteTracker, pos_enu_m: np.ndarray, release_m: float
+    tracker: RouteTracker,
+    pos_enu_m: np.ndarray,
+    release_m: float,
+    turn_from: tuple[float, float] | None = None,
 ) -> tuple[list[float], list[float]]:
     """Lengths [m] and ground courses [rad, ENU from east, CCW] of the legs left to the
     release circle: the rest of the route from ``pos``, its last legs shortened by the
     release range (at least 1 m is left).
+
+    With ``turn_from`` (the aircraft's course [rad] and turn radius [m]), an aircraft heading
+    well off its way to the next waypoint first flies the turn back onto it
+    (:func:`turn_back_m`), a leg of no fixed course (ground speed averaged over headings): out
+    of a holding orbit the wrong way round, a striker lost 15 s turning back, fell behind
+    its partner and slipped the team's ``t_a`` (paper scenario 1, 10 m/s from 50 deg).
 
     Parameters
     ----------
@@ -381,6 +504,8 @@ def remaining_legs(
         Its position, ENU [m].
     release_m : float
         Release range [m].
+    turn_from : (course [rad], turn radius [m]), optional
+        Count the turn back onto the route (above).
 
     Returns
     -------
@@ -390,6 +515,11 @@ def remaining_legs(
     d = np.diff(pts[:, :2], axis=0)
     lengths = [float(x) for x in np.hypot(d[:, 0], d[:, 1])]
     courses = [math.atan2(float(y), float(x)) for x, y in d]
+    if turn_from is not None and lengths and not tracker.in_turn:
+        extra = turn_back_m(turn_from[0], courses[0], turn_from[1])
+        if extra > 0.0:
+            lengths.insert(0, extra)
+            courses.insert(0, math.nan)
     cut = release_m  # the run ends at the release range: shorten the last legs by it
     while cut > 0.0 and lengths:
         if lengths[-1] > cut + 1.0:
