@@ -49,20 +49,10 @@ def _flown_spreads(out: Path, raw: dict, summary: dict) -> dict[str, float]:
     return spreads
 
 
-@pytest.mark.parametrize(
-    "wind_from_deg",
-    [
-        pytest.param(
-            60.0,
-            marks=pytest.mark.xfail(
-                reason="measured on 2b9b11f: one separation event, 27.6 m, members 9 and 16 crossing "
-                "in the box-to-wedge change at 858 s (slot RMS 4.4 / 6.2 m, assembly 327 s)",
-                strict=False,
-            ),
-        ),
-        270.0,
-    ],
-)
+# 60 deg: before the re-slot layers (uavsim/formation/layers.py) members 9 and 16 crossed
+# 27.6 m apart in the box-to-wedge change. Over 12 wind directions (README) one event is left:
+# 28.8 m from 340 deg, two members on one layer converging in turn 2.
+@pytest.mark.parametrize("wind_from_deg", [60.0, 270.0])
 def test_formation_demo_light_turbulence_keeps_geometry(wind_from_deg):
     wind = dict(WIND, wind_from_deg=wind_from_deg)
     s = run_scenario(
@@ -115,9 +105,17 @@ def test_mini_raid_two_strikers_per_target_arrival_spread_from_mcap(tmp_path):
 
 def test_paper_scenario1_in_wind_arrival_spread_from_mcap(tmp_path):
     raw = _raw("paper_scenario1")
-    raw["environment"] = dict(WIND)
-    sc = parse_scenario(raw, ROOT / "scenarios" / "paper_scenario1.toml")
-    s = run_scenario(sc, out_dir=tmp_path)
+    # the documented opt-ins for moving air: the formations' moving-air guidance, and the
+    # strikers on their layers until 8 km before their targets
+    s = run_scenario(
+        ROOT / "scenarios" / "paper_scenario1.toml",
+        out_dir=tmp_path,
+        overrides={
+            **{f"environment.{k}": v for k, v in WIND.items()},
+            **moving_air_overrides(2),
+            "mission.stack_join_m": 8000.0,
+        },
+    )
     spreads = _flown_spreads(tmp_path, raw, s)
     print("flown arrival spreads [s]:", spreads)
     assert spreads and max(spreads.values()) <= 2.0, spreads

@@ -5,6 +5,7 @@ GCS RTL of a striker before its strike (issue 13 defect)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from mission_fakes import FakeMember, kinds, make_ctx, mini_spec
 
 from decision.threats import ThreatField
@@ -250,3 +251,51 @@ def test_striker_within_the_commit_window_keeps_its_target_in_a_reallocation():
             assert ctx.tasks[1].target == "T2" and ctx.tasks[2].target is None
             assert arrival.coordinated == ["T2"]
         assert ctx.tasks[int(window_s == 0.0) + 1].phase == "egress"
+
+
+def _height_at(wps: np.ndarray, to_go_m: float) -> float:
+    """Reference: the height of a waypoint route (linear in along-route distance between
+    waypoints) ``to_go_m`` before its end, by walking the legs back from the end."""
+    left = to_go_m
+    for a, b in zip(wps[::-1][1:], wps[::-1][:-1]):
+        leg = float(np.hypot(*(b[:2] - a[:2])))
+        if left <= leg:
+            return float(b[2] + (a[2] - b[2]) * left / leg)
+        left -= leg
+    return float(wps[0, 2])
+
+
+def test_hold_layer_until_keeps_the_layer_then_ramps_over_the_last_join_distance():
+    from uavsim.mission.flying import hold_layer_until
+
+    # planner's profile: a steady climb from the layer (1720 m) to the stack level (2000 m)
+    wps = np.array([[0.0, 0.0, 1720.0], [9000.0, 0.0, 1800.0], [9000.0, 7000.0, 2000.0]])
+    out = hold_layer_until(wps, 1720.0, 8000.0)
+    assert len(out) == 4 and np.allclose(out[:, :2], [[0, 0], [8000, 0], [9000, 0], [9000, 7000]])
+    for to_go in (16000.0, 12000.0, 8000.0, 7000.0, 3000.0, 0.0):
+        want = 1720.0 if to_go >= 8000.0 else 2000.0 - 280.0 * to_go / 8000.0
+        assert _height_at(out, to_go) == pytest.approx(want, abs=1e-9)
+    # a route shorter than the join distance (a re-plan on the way in) ramps from where it is
+    short = np.array([[0.0, 0.0, 1900.0], [4000.0, 0.0, 2000.0]])
+    np.testing.assert_allclose(hold_layer_until(short, 1720.0, 8000.0), short)
+    np.testing.assert_allclose(hold_layer_until(wps, 1720.0, 0.0), wps)  # off: unchanged
+
+
+def test_stack_join_flies_striker_routes_on_their_layers():
+    import dataclasses
+
+    ctx, log, tasking, _, _ = _mission(
+        [[0.0, 0.0, 2000.0], [0.0, 100.0, 2040.0]], {1: "B", 2: "B"}, [("T1", [20000.0, 0.0, 0.0], 1.0)]
+    )
+    ctx.spec = dataclasses.replace(ctx.spec, stack_join_m=5000.0)
+    ctx.layer_alt.update({1: 2000.0, 2: 2040.0})
+    ctx.targets["T1"].demand = 2
+    _split_all(ctx, tasking)
+    for u in (1, 2):
+        wps = np.asarray(ctx.tasks[u].tracker.waypoints)
+        aim = tasking.flight.aim(ctx.tasks[u])
+        assert wps[-1, 2] == pytest.approx(aim[2])
+        d = np.hypot(*np.diff(wps[:, :2], axis=0).T)
+        to_go = np.concatenate([np.cumsum(d[::-1])[::-1], [0.0]])
+        assert np.all(wps[to_go >= 5000.0, 2] == ctx.layer_alt[u])  # on the layer until 5 km out
+        assert _height_at(wps, 2500.0) == pytest.approx(0.5 * (ctx.layer_alt[u] + aim[2]), abs=1e-6)

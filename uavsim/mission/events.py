@@ -15,6 +15,7 @@ from typing import Any
 
 from uavsim.core.state import UAVState
 from uavsim.mission.combat import MissionEngagement
+from uavsim.mission.flying import hold_layer_until
 from uavsim.mission.interfaces import ArrivalCoordinator, RoutePlanner
 from uavsim.mission.state import MissionContext
 
@@ -107,9 +108,18 @@ class WorldEvents:
                 if r is not None:
                     task.route = r
                     keep = task.tracker.speed_override_mps
-                    task.tracker.set_route(r.waypoints, speed)
+                    wps = r.waypoints
+                    join = ctx.spec.stack_join_m
+                    if (
+                        join > 0.0
+                        and task.role == "striker"
+                        and task.phase != "egress"
+                        and u in ctx.layer_alt
+                    ):
+                        wps = hold_layer_until(wps, ctx.layer_alt[u], join)
+                    task.tracker.set_route(wps, speed)
                     task.tracker.speed_override_mps = keep
-                    ctx.on_route(u, r.waypoints)
+                    ctx.on_route(u, wps)
         for tid, tgt in ctx.targets.items():  # new routes, new arrival sets
             if tgt.t_a is not None and tgt.destroyed_t is None:
                 self.arrival.coordinate(tid)

@@ -20,6 +20,55 @@ from uavsim.mission.interfaces import ArrivalCoordinator, RoutePlanner
 from uavsim.mission.state import TARGET_STACK_M, MissionContext, Task
 
 
+def hold_layer_until(waypoints_enu_m: np.ndarray, layer_m: float, join_m: float) -> np.ndarray:
+    """A striker's route flown on its own layer until ``join_m`` before its end.
+
+    Two strikers of one target converge on it, and each changes from its layer (unique in
+    its group) to its stack level over the target (unique in the fleet, in the layers'
+    order). Changed over the whole route, at the planner's gentle slope, the levels of two
+    strikers whose routes began at different times (re-allocations) or ran side by side
+    after the split crossed on the way: 12.3 m and 19.2 m in paper scenario 1's Monte
+    Carlo. Held on the layers until a common distance before the targets, the two change
+    level together and in order.
+
+    Parameters
+    ----------
+    waypoints_enu_m : ndarray (K, 3)
+        The route, ENU [m]; its first point on the layer, its last at the stack level.
+    layer_m : float
+        The striker's layer altitude [m].
+    join_m : float
+        Horizontal distance along the route before its end [m] from which the height ramps
+        linearly to the last waypoint's (a waypoint is inserted there); a shorter route (a
+        re-plan already inside it) ramps from its first point's height over its whole
+        length. 0 returns the route unchanged.
+
+    Returns
+    -------
+    ndarray (K or K+1, 3)
+    """
+    wps = np.array(waypoints_enu_m, float)
+    if join_m <= 0.0 or len(wps) < 2:
+        return wps
+    d = np.hypot(*np.diff(wps[:, :2], axis=0).T)
+    to_go = np.concatenate([np.cumsum(d[::-1])[::-1], [0.0]])  # along the route to its end [m]
+    if to_go[0] > join_m:
+        k = int(np.flatnonzero(to_go[:-1] > join_m)[-1])  # the leg the join point is on
+        f = (to_go[k] - join_m) / d[k]
+        if to_go[k] - join_m > 1.0 and join_m - to_go[k + 1] > 1.0:
+            p = wps[k] + f * (wps[k + 1] - wps[k])
+            wps = np.vstack([wps[: k + 1], p[None, :], wps[k + 1 :]])
+            to_go = np.concatenate([to_go[: k + 1], [join_m], to_go[k + 1 :]])
+        z0 = layer_m
+    else:  # already inside the join distance (a re-plan on the way in): from where it is
+        z0 = float(wps[0, 2])
+    span = min(join_m, float(to_go[0]))
+    z_end = float(wps[-1, 2])
+    ramp = np.clip(1.0 - to_go / span, 0.0, 1.0)
+    wps[:-1, 2] = z0 + (z_end - z0) * ramp[:-1]
+    return wps
+
+
 class TaskFlight:
     """Flies each UAV's task.
 
@@ -73,6 +122,9 @@ class TaskFlight:
         the flying half of :meth:`send` (a UAV may get the route later, over the datalink)."""
         ctx = self.ctx
         r, wps = plan
+        join = ctx.spec.stack_join_m
+        if join > 0.0 and phase == "hold_until_eta" and task.role == "striker" and task.uid in ctx.layer_alt:
+            wps = hold_layer_until(wps, ctx.layer_alt[task.uid], join)
         task.route = r
         task.flown_since_plan_m = 0.0
         if task.tracker is None:

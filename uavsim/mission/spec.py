@@ -29,6 +29,8 @@ Schema (ENU metres about the scenario origin, seconds, m/s, degrees where named)
                                  # before a missed target is re-allocated (re-attack)
     commit_window_s = 60.0       # a striker this close to its coordinated arrival keeps its
                                  # target when strikers are re-allocated
+    stack_join_m = 0.0           # strikers keep their layer until this far before the target
+                                 # (0: the planner's height profile)
 
     [mission.planner]            # decision.planning limits and search settings
     leg_m = 2000.0
@@ -177,6 +179,7 @@ class MissionSpec:
     munitions: int = 1  # weapons per striker; more than one anywhere enables re-attack
     bda_delay_s: float = 20.0  # battle-damage assessment delay after a release [s]
     commit_window_s: float = 60.0  # a striker this close to its t_a keeps its target [s]
+    stack_join_m: float = 0.0  # strikers keep their layer until this far before the target [m]
 
     @property
     def reattack(self) -> bool:
@@ -275,6 +278,7 @@ def parse_mission(sc: Scenario) -> MissionSpec:
         munitions=m.munitions,
         bda_delay_s=m.bda_delay_s,
         commit_window_s=m.commit_window_s,
+        stack_join_m=m.stack_join_m,
     )
 
 

@@ -199,6 +199,17 @@ class MissionSection:
             "are re-allocated (0: never held).",
         },
     )
+    stack_join_m: float = field(
+        default=0.0,
+        metadata={
+            "unit": "m",
+            "min": 0.0,
+            "max": 100000.0,
+            "doc": "A striker keeps its own layer until this far (along its route) before its "
+            "target, then climbs or descends to its stack level over the target (0: the "
+            "planner's height profile, the level changing over the whole route).",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.v_min_mps >= self.v_max_mps:
