@@ -105,13 +105,16 @@ def test_mini_raid_two_strikers_per_target_arrival_spread_from_mcap(tmp_path):
 
 def test_paper_scenario1_in_wind_arrival_spread_from_mcap(tmp_path):
     raw = _raw("paper_scenario1")
-    # the documented opt-ins for moving air: the formations' moving-air guidance, and the
-    # strikers on their layers until 8 km before their targets
+    # the documented opt-ins for formations in moving air: one turbulence field for the air
+    # mass (with JSBSim's stream per aircraft, neighbours 60 m apart meet independent gusts:
+    # 22 separation events, 1.3 m, on the transit), the formations' moving-air guidance, and
+    # the strikers on their layers until 8 km before their targets
     s = run_scenario(
         ROOT / "scenarios" / "paper_scenario1.toml",
         out_dir=tmp_path,
         overrides={
             **{f"environment.{k}": v for k, v in WIND.items()},
+            "environment.turbulence_model": "field",
             **moving_air_overrides(2),
             "mission.stack_join_m": 8000.0,
         },

@@ -4,7 +4,7 @@ Fast: the planner's ground-speed times and ranges against the analytic wind tria
 tail and cross wind on a straight leg), still air bit-identical, the low-fuel check timing
 the way home in the wind, ``uavsim batch --vary`` draws, and mini_raid with two strikers per
 target in 10 m/s wind and light turbulence (arrival spread from the MCAP tracks).
-Slow (``-m slow``): formation_demo geometry in wind, paper scenario 1's arrival spread.
+The slow runs in wind (formation_demo, paper scenario 1) are in ``test_environment_slow.py``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from decision.errors import InvalidInput
 from decision.threats import ThreatField
 from uavsim.batch.campaign import BatchError, ResultLog, draw_varied, parse_vary, plan_cases, run_batch
 from uavsim.core.scenario import parse_scenario
-from uavsim.formation.spec import moving_air_overrides
 from uavsim.io.mcap_read import read_states
 from uavsim.mission.planner import MissionPlanner, flight_time_s, forecast_wind_enu
 from uavsim.runner import run_scenario
@@ -449,40 +448,3 @@ def test_mini_raid_two_strikers_per_target_in_wind_arrive_together(tmp_path):
             np.asarray(states[a]["pos_enu_m"])[:n] - np.asarray(states[b]["pos_enu_m"])[:n], axis=1
         )
         assert d.min() >= 30.0, (tid, a, b, float(d.min()))
-
-
-@pytest.mark.slow
-def test_formation_demo_10mps_wind_light_turbulence_holds_the_slots():
-    s = run_scenario(
-        ROOT / "scenarios" / "formation_demo.toml",
-        overrides={
-            **{f"environment.{k}": v for k, v in WIND.items()},
-            # One turbulence field for the whole air mass: neighbours 60 m apart feel nearly
-            # the same gust (JSBSim's model gives each aircraft its own stream).
-            "environment.turbulence_model": "field",
-            **moving_air_overrides(),
-        },
-    )
-    print(
-        {
-            n: {k: f[k] for k in ("assembly_time_s", "rms_slot_error_m", "rms_slot_error_turns_m")}
-            for n, f in s["formation"].items()
-        }
-    )
-    assert all(u["status"] == "ok" for u in s["uavs"])
-    for name, f in s["formation"].items():
-        assert f["assembly_time_s"] is not None and f["assembly_time_s"] <= 600.0, name
-        assert f["rms_slot_error_m"] <= 8.0, name
-        assert f["rms_slot_error_turns_m"] <= 20.0, name
-        assert f["separation_events"] == 0, name
-
-
-@pytest.mark.slow
-def test_paper_scenario1_10mps_wind_light_turbulence_arrival_spread(tmp_path):
-    raw = _raw("paper_scenario1")
-    raw["environment"] = dict(WIND)
-    s = run_scenario(parse_scenario(raw, ROOT / "scenarios" / "paper_scenario1.toml"), out_dir=tmp_path)
-    spreads = flown_spreads(tmp_path, raw, s)
-    print("flown arrival spreads [s]:", spreads, "separation:", s["separation"])
-    assert spreads and max(spreads.values()) <= 2.0, spreads
-    assert s["separation"]["events"] == 0
