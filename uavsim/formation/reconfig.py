@@ -11,14 +11,13 @@ it was (the ``hand_over`` callback).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
 from uavsim.core.state import UAVState
-from uavsim.formation.geometry import FormationError
+from uavsim.formation.geometry import FormationError, slot_error_components
 from uavsim.formation.group import FormationState, Reconfig
 from uavsim.formation.parts import Joiner, WingmanGuide
 from uavsim.formation.shapes import choose_leader, layout
@@ -56,11 +55,11 @@ class Reslotting:
         self._joiner.on_relayout(fs, states)
         if fs.params.ground_speed_tau_s > 0.0 and fs.log.assembly_time_s is not None:
             # Moving air, a formed group: height layers only for the moves that cross
-            cos_h, sin_h = math.cos(lead.course_rad), math.sin(lead.course_rad)
             starts = {}
             for m in fs.alive:
-                off = states[m].pos_enu_m[:2] - lead.pos_enu_m[:2]
-                starts[m] = np.array([off[0] * sin_h - off[1] * cos_h, -(off[0] * cos_h + off[1] * sin_h)])
+                # where m is from the leader: ahead and to the left -> D_w (right), D_f (back)
+                ahead, left, _ = slot_error_components(lead.pos_enu_m, states[m].pos_enu_m, lead.course_rad)
+                starts[m] = np.array([-left, -ahead])
             self._guide.set_transit_heights(fs.leader, new, starts=starts, clear_m=self.clear_m)
         else:
             self._guide.set_transit_heights(fs.leader, new)

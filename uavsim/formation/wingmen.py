@@ -333,8 +333,8 @@ class InducedRoutes:
         :data:`LAYER_FIRST_TOL_M` of their layers: a move on the slots' level that passed
         the place of a wingman still climbing out of it closed to 18.5 m (wind from 0 deg).
         """
-        if not self._crosses:
-            return
+        if not self._reslot:
+            return  # no move on a layer left: nobody climbs, nobody waits
         for m in wing:  # first who is on its layer (this tick's heights)
             dh = self.transit_dh.get(m, 0.0)
             if m not in self._reslot or dh == 0.0:

@@ -19,6 +19,7 @@ import numpy as np
 
 from decision import eta as eta_mod
 from decision.errors import DecisionError
+from uavsim.core.frames import G0_MPS2
 from uavsim.flight.guidance import RouteTracker
 from uavsim.mission.planner import forecast_wind_enu, remaining_length_m, remaining_points
 from uavsim.mission.spec import MissionSpec
@@ -167,18 +168,9 @@ class EtaArrivalCoordinator:
             task.tracker.speed_override_mps = s.speed_mps
             task.loiter_until = None
             if s.route_index > 0:  # hold here for the chosen number of orbits first
-                task.loiter_until = t_now + s.route_index * loop / s.speed_mps
-                wind = self.forecast_wind(task.uid)
-                if wind is not None:  # the orbits' time at this airspeed in the wind
-                    orbit = eta_mod.RouteOption(
-                        s.route_index * loop, 0.0, (s.route_index * loop,), leg_course_rad=(math.nan,)
-                    )
-                    task.loiter_until = t_now + eta_mod.travel_time_s(orbit, s.speed_mps, wind)
-                p = m.state.pos_enu_m
-                left = np.array([-math.sin(m.state.course_rad), math.cos(m.state.course_rad)])
-                task.hold_point = np.array(
-                    [*(p[:2] + spec.jammer_orbit_radius_m * left), ctx.layer_alt[task.uid]]
-                )
+                orbits_s = orbit_time_s(loop, s.route_index, s.speed_mps, self.forecast_wind(task.uid))
+                task.loiter_until = t_now + orbits_s
+                self._hold_here(task, m.state.pos_enu_m, m.state.course_rad)
                 ctx.log(
                     "loiter",
                     f"UAV {task.uid} holds {s.route_index} orbit(s) before its run-in on {tid}",
@@ -290,19 +282,13 @@ class EtaArrivalCoordinator:
         early = left_s - eta_mod.travel_time_s(r, spec.v_min_mps, wind)
         if not (early > EARLY_LOITER_S and math.isfinite(early)):
             return False
-        loop = 2.0 * math.pi * spec.jammer_orbit_radius_m
-        orbit = eta_mod.RouteOption(loop, 0.0, (loop,), leg_course_rad=(math.nan,))
-        t_orbit = eta_mod.travel_time_s(orbit, spec.v_min_mps, wind)
+        t_orbit = orbit_time_s(2.0 * math.pi * spec.jammer_orbit_radius_m, 1, spec.v_min_mps, wind)
         if not eta_mod.travel_time_s(r, v_top_mps, wind) + t_orbit <= left_s:
             return False  # too close: it arrives early (nothing in reach can wait for the team)
         assert task.tracker is not None
-        st = self.ctx.member(task.uid).state
         task.loiter_until = t_s + t_orbit
         task.tracker.speed_override_mps = spec.v_min_mps
-        left = np.array([-math.sin(st.course_rad), math.cos(st.course_rad)])
-        task.hold_point = np.array(
-            [*(pos_enu_m[:2] + spec.jammer_orbit_radius_m * left), self.ctx.layer_alt[task.uid]]
-        )
+        self._hold_here(task, pos_enu_m, self.ctx.member(task.uid).state.course_rad)
         self.ctx.log(
             "loiter",
             f"UAV {task.uid} holds 1 orbit: {early:.1f} s early for {task.target} at its band's floor",
@@ -310,6 +296,15 @@ class EtaArrivalCoordinator:
             {"orbits": 1, "until_s": task.loiter_until, "early_s": early},
         )
         return True
+
+    def _hold_here(self, task: Task, pos_enu_m: np.ndarray, course_rad: float) -> None:
+        """Put ``task``'s holding orbit where its UAV is: the centre one orbit radius to the left
+        of its course [rad] from ``pos_enu_m`` [m], on its layer, so it starts on the circle."""
+        spec = self.ctx.spec
+        left = np.array([-math.sin(course_rad), math.cos(course_rad)])
+        task.hold_point = np.array(
+            [*(pos_enu_m[:2] + spec.jammer_orbit_radius_m * left), self.ctx.layer_alt[task.uid]]
+        )
 
     def flown_wind(
         self, uid: int, course_rad: float, forecast: tuple[float, float], t_s: float
@@ -445,6 +440,31 @@ def windy_route_options(
     return tuple(out)
 
 
+def orbit_time_s(loop_m: float, orbits: int, v_mps: float, wind: tuple[float, float] | None) -> float:
+    """Time [s] of ``orbits`` holding orbits of ``loop_m`` [m] each at airspeed ``v_mps`` [m/s]:
+    length / speed in still air, the ground-fixed circle's time in the wind (east, north) [m/s].
+
+    Parameters
+    ----------
+    loop_m : float
+        Length of one orbit [m].
+    orbits : int
+        How many.
+    v_mps : float
+        Airspeed [m/s].
+    wind : (east, north) or None
+        Wind [m/s]; None in still air.
+
+    Returns
+    -------
+    float
+    """
+    if wind is None:
+        return orbits * loop_m / v_mps
+    orbit = eta_mod.RouteOption(orbits * loop_m, 0.0, (orbits * loop_m,), leg_course_rad=(math.nan,))
+    return eta_mod.travel_time_s(orbit, v_mps, wind)
+
+
 def _band(v_mps: float, spec: MissionSpec) -> float:
     """``v_mps`` clipped to the strikers' speed band ``spec.v_min_mps..v_max_mps`` [m/s]."""
     return min(max(float(v_mps), spec.v_min_mps), spec.v_max_mps)
@@ -454,7 +474,7 @@ def turn_radius_m(tracker: RouteTracker, v_mps: float) -> float:
     """Radius [m] of the route tracker's turns at ``v_mps`` [m/s]: ``V^2 / (g tan(bank))`` at its
     autopilot's turn bank (28 deg when the autopilot does not say)."""
     bank = float(getattr(getattr(tracker.autopilot, "gains", None), "turn_bank_rad", math.radians(28.0)))
-    return v_mps * v_mps / (9.80665 * math.tan(bank))
+    return v_mps * v_mps / (G0_MPS2 * math.tan(bank))
 
 
 def turn_back_m(course_rad: float, leg_course_rad: float, radius_m: float) -> float:

@@ -15,7 +15,7 @@ from typing import Any
 
 from uavsim.core.state import UAVState
 from uavsim.mission.combat import MissionEngagement
-from uavsim.mission.flying import hold_layer_until
+from uavsim.mission.flying import striker_route
 from uavsim.mission.interfaces import ArrivalCoordinator, RoutePlanner
 from uavsim.mission.state import MissionContext
 
@@ -108,15 +108,7 @@ class WorldEvents:
                 if r is not None:
                     task.route = r
                     keep = task.tracker.speed_override_mps
-                    wps = r.waypoints
-                    join = ctx.spec.stack_join_m
-                    if (
-                        join > 0.0
-                        and task.role == "striker"
-                        and task.phase != "egress"
-                        and u in ctx.layer_alt
-                    ):
-                        wps = hold_layer_until(wps, ctx.layer_alt[u], join)
+                    wps = r.waypoints if task.phase == "egress" else striker_route(ctx, task, r.waypoints)
                     task.tracker.set_route(wps, speed)
                     task.tracker.speed_override_mps = keep
                     ctx.on_route(u, wps)

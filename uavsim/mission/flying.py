@@ -69,6 +69,30 @@ def hold_layer_until(waypoints_enu_m: np.ndarray, layer_m: float, join_m: float)
     return wps
 
 
+def striker_route(ctx: MissionContext, task: Task, waypoints_enu_m: np.ndarray) -> np.ndarray:
+    """The waypoints a striker flies to its target: on its layer until ``mission.stack_join_m``
+    before it (:func:`hold_layer_until`) when that is set; otherwise (and for every other
+    UAV) the route as planned.
+
+    Parameters
+    ----------
+    ctx : MissionContext
+        For the key and the UAV's layer.
+    task : Task
+        The UAV's task (role striker).
+    waypoints_enu_m : ndarray (K, 3)
+        The planned route, ENU [m].
+
+    Returns
+    -------
+    ndarray (K or K+1, 3)
+    """
+    join = ctx.spec.stack_join_m
+    if join > 0.0 and task.role == "striker" and task.uid in ctx.layer_alt:
+        return hold_layer_until(waypoints_enu_m, ctx.layer_alt[task.uid], join)
+    return waypoints_enu_m
+
+
 class TaskFlight:
     """Flies each UAV's task.
 
@@ -122,9 +146,8 @@ class TaskFlight:
         the flying half of :meth:`send` (a UAV may get the route later, over the datalink)."""
         ctx = self.ctx
         r, wps = plan
-        join = ctx.spec.stack_join_m
-        if join > 0.0 and phase == "hold_until_eta" and task.role == "striker" and task.uid in ctx.layer_alt:
-            wps = hold_layer_until(wps, ctx.layer_alt[task.uid], join)
+        if phase == "hold_until_eta":
+            wps = striker_route(ctx, task, wps)
         task.route = r
         task.flown_since_plan_m = 0.0
         if task.tracker is None:
