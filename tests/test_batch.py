@@ -184,6 +184,25 @@ def test_resume_runs_only_the_missing_cases(tmp_path):
     )
 
 
+def test_cases_run_seed_by_seed_across_the_sweep_points(tmp_path):
+    """A partial batch (stopped, or read while it runs) has the same seeds at every point."""
+    f = tmp_path / "sweep.toml"
+    f.write_text('[grid]\n"engagement.jamming" = [true, false]\n')
+    res = run_batch(
+        SCENARIO,
+        runs=3,
+        seed=5,
+        workers=1,
+        out_dir=tmp_path,
+        sweep=load_sweep(f),
+        case_fn=batch_cases.fake_case,
+    )
+    lines = res.csv_path.read_text().splitlines()[1:]
+    order = [(int(x.split(",")[2]), int(x.split(",")[1])) for x in lines]  # (run, point) as written
+    assert order == [(r, p) for r in range(3) for p in range(2)]
+    assert [r["case"] for r in res.rows] == list(range(6))  # the returned rows stay in case order
+
+
 def test_resume_refuses_a_different_batch_and_plain_rerun_overwrites_nothing(tmp_path):
     run_batch(SCENARIO, runs=3, seed=5, out_dir=tmp_path, case_fn=batch_cases.fake_case)
     before = (tmp_path / "batch.csv").read_text()

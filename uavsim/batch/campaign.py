@@ -667,7 +667,9 @@ def run_batch(
         mpath.write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     rows = log.read()
     done = {c for c, r in rows.items() if r["status"] == "ok" or not retry_failed}
-    todo = [c for c in cases if c.case not in done]
+    # Run-major order: a batch stopped part-way (or still running) has the same seeds done
+    # at every sweep point, so its partial aggregate compares like with like.
+    todo = sorted((c for c in cases if c.case not in done), key=lambda c: (c.run, c.point))
 
     fn = functools.partial(
         execute_case, case_fn or default_case_fn, str(scenario), str(out) if case_logs else None
