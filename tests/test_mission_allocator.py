@@ -65,6 +65,15 @@ def test_destroyed_target_is_not_offered():
     assert a.allocate_strikers([(1, ctx.member(1).state.pos_enu_m, 0.0)], reason="t") == {1: "T2"}
 
 
+def test_an_empty_target_list_offers_nothing():
+    """``targets=[]`` means no target (not "every target"): nothing is assigned."""
+    pos = [[0.0, 0.0, 2000.0]]
+    ctx, _, a = _ctx(pos, [("T1", [5000.0, 0.0, 0.0], 3.0)])
+    assert a.allocate_strikers([(1, ctx.member(1).state.pos_enu_m, 0.0)], reason="t", targets=[]) == {}
+    assert ctx.targets["T1"].assigned == [] and ctx.tasks[1].target is None
+    assert a.allocate_strikers([(1, ctx.member(1).state.pos_enu_m, 0.0)], reason="t") == {1: "T1"}
+
+
 def test_rematch_uncrosses_to_the_least_total_distance():
     """Strikers given each other's targets: the re-match swaps them, as brute force says."""
     pos = [[0.0, 0.0, 2000.0], [0.0, 4000.0, 2000.0]]

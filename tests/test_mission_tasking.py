@@ -299,3 +299,21 @@ def test_stack_join_flies_striker_routes_on_their_layers():
         to_go = np.concatenate([np.cumsum(d[::-1])[::-1], [0.0]])
         assert np.all(wps[to_go >= 5000.0, 2] == ctx.layer_alt[u])  # on the layer until 5 km out
         assert _height_at(wps, 2500.0) == pytest.approx(0.5 * (ctx.layer_alt[u] + aim[2]), abs=1e-6)
+
+
+def test_a_re_attack_arrival_keeps_the_first_strikes_coordination():
+    """A striker's re-attack (wave 1) is recorded with its wave; the coordination its first
+    strike flew (which groups the first strike's arrival spread) is not overwritten."""
+    ctx, log, tasking, _, _ = _mission([[0.0, 0.0, 2000.0]], {1: "B"}, [("T1", [5000.0, 0.0, 0.0], 1.0)])
+    _split_all(ctx, tasking)
+    task, m = ctx.tasks[1], ctx.member(1)
+    tgt = ctx.targets["T1"]
+    task.phase, task.coordination = "ingress", 1
+    m.state.pos_enu_m = np.array([5000.0 - 0.5 * ctx.spec.release_range_m, 0.0, 2000.0])
+    tasking.flight.fly(task, m, m.state, 100.0, 0.05)
+    assert tgt.arrivals == {1: 100.0} and tgt.arrival_coordination == {1: 1}
+    task.wave, task.coordination, task.phase = 1, 2, "ingress"  # re-attack: a new coordination
+    tasking.flight.fly(task, m, m.state, 300.0, 0.05)
+    assert tgt.wave_arrivals == {1: {1: 300.0}}
+    assert tgt.arrivals == {1: 100.0} and tgt.arrival_coordination == {1: 1}
+    assert [e for e in log if e[1] == "arrival"][-1][3] == 1  # logged for UAV 1

@@ -73,7 +73,7 @@ class SatisficingAllocator:
     ) -> dict[int, str]:
         """Allocate ``cands`` (uid, position, heading) to standing targets; returns uid -> target."""
         ctx = self.ctx
-        tlist = [t for t in (targets or ctx.targets.values()) if t.destroyed_t is None]
+        tlist = [t for t in (ctx.targets.values() if targets is None else targets) if t.destroyed_t is None]
         if not cands or not tlist:
             return {}
         alt = ctx.strike_alt()

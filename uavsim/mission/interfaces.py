@@ -196,7 +196,8 @@ class Allocator(Protocol):
         reason : str
             For the log.
         targets : list of TargetState, optional
-            Only these targets (default: every standing target).
+            Only these targets (default: every standing target; an empty list: none, so
+            nothing is assigned).
 
         Returns
         -------
