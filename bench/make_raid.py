@@ -5,10 +5,11 @@ strike_uav), their assembly points and ingress points, 3 radars, 1 weapon site, 
 and the pop-up weapon site. ``raid_N`` lays ``N / 32`` tiles side by side, ``--gap-m``
 apart north-south (groups, threats and targets renamed per tile: ``blue1`` of tile 2 is
 ``t2_blue1``, radar ``R1`` is ``t2_R1``), so 128 UAVs are 8 groups in 4 tiles. Aircraft
-ids are MAVLink system ids (1..250), so the largest raid is 224 UAVs (14 groups, 7 tiles).
+ids run 1..N; those up to 250 are also the MAVLink system ids, so over a GCS link a raid_256
+shows its first 250 aircraft (all are in the MCAP log and the live view).
 Everything else (mission, planner, engagement settings) is scenario 1's.
 
-    python bench/make_raid.py 128 224          # writes scenarios/raid_128.toml, raid_224.toml
+    python bench/make_raid.py 128 224 256      # writes scenarios/raid_128.toml, raid_224.toml, raid_256.toml
 """
 
 from __future__ import annotations

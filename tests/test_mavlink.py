@@ -639,3 +639,27 @@ def test_fast_stream_path_matches_careful_path_and_handles_nan():
     finally:
         fast.close()
         slow.close()
+
+
+def test_aircraft_beyond_the_system_ids_are_logged_but_not_on_the_link(tmp_path):
+    """A fleet over 250 aircraft: ids 1..250 are MAVLink system ids; the one above them (300)
+    is in the MCAP log with its own channel, and the GCS hears nothing from it."""
+    circles = {1: fleet_circles(2)[1], 250: fleet_circles(2)[2], 300: fleet_circles(3)[3]}
+    gcs = Gcs()
+    tel = _telemetry(tmp_path, gcs, circles)
+    assert tel.unlinked == [300]
+    got = []
+    for k in range(30):
+        tel.on_tick(k * DT, fleet_states(circles, k * DT, ORIGIN))
+        tel.on_event(k * DT, "replan", "a re-plan", 300)  # per-UAV text from the unlinked one
+        tel.set_mode(300, "RTL")
+        tel.set_route(300, [[0.0, 0.0, 500.0], [1000.0, 0.0, 500.0]])
+        time.sleep(0.002)
+        got += gcs.drain()
+    stats = tel.stats
+    tel.close()
+    gcs.close()
+    assert {m.get_srcSystem() for m in _of(got, "HEARTBEAT")} == {1, 250}
+    assert stats["mavlink_unlinked_uavs"] == 1
+    states = read_states(tmp_path / "run.mcap")
+    assert {1, 250, 300} <= set(states) and len(states[300]) > 0

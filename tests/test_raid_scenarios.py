@@ -15,10 +15,10 @@ sys.path.insert(0, str(REPO / "bench"))
 from make_raid import raid, to_toml  # noqa: E402
 
 
-@pytest.mark.parametrize("n", [128, 224])
+@pytest.mark.parametrize("n", [128, 224, 256])
 def test_raid_file_is_the_generators_output_and_loads(n):
     path = REPO / "scenarios" / f"raid_{n}.toml"
-    assert path.read_text("utf-8") == to_toml(raid(n)), "regenerate: python bench/make_raid.py 128 224"
+    assert path.read_text("utf-8") == to_toml(raid(n)), "regenerate: python bench/make_raid.py 128 224 256"
     sc = load_scenario(path)
     assert len(sc.aircraft) == n
     groups = Counter((a.group, a.type) for a in sc.aircraft)

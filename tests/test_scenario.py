@@ -49,6 +49,25 @@ def test_good_minimal(tmp_path):
     assert sc.aircraft[0].id == 1 and sc.seed == 0 and math.isclose(sc.dt_s, 1 / 120)
 
 
+def test_ids_beyond_the_mavlink_system_ids_fly_and_are_logged(tmp_path):
+    """Aircraft id 300 (a fleet over 250): it loads, flies and is logged; a GCS link says
+    on stderr that it cannot see it, in one line, and the run completes."""
+    text = GOOD.replace('route = "r"', 'route = "r"\nid = 300').replace(
+        "duration_s = 10.0", "duration_s = 2.0"
+    )
+    p = _write(tmp_path, text, "big_ids.toml")
+    assert load_scenario(p).aircraft[0].id == 300
+    r = run_cli(
+        "run", str(p), "--out", str(tmp_path / "out"), "--quiet", "--no-plots", "--gcs", "udpout:127.0.0.1:9"
+    )
+    assert r.returncode == 0, r.stderr
+    warn = [ln for ln in r.stderr.splitlines() if "MAVLink" in ln]
+    assert len(warn) == 1 and "1 aircraft (ids 300-300)" in warn[0], r.stderr
+    from uavsim.io.mcap_read import read_states
+
+    assert set(read_states(tmp_path / "out" / "run.mcap")) == {300}
+
+
 BAD_CASES = {
     "malformed": (GOOD.replace('name = "t"', 'name = "t'), "malformed TOML"),
     "missing_key": (GOOD.replace("duration_s = 10.0\n", ""), "duration_s: missing required key"),
@@ -71,6 +90,7 @@ BAD_CASES = {
         "aircraft[0].position_enu_m: expected [e, n, u]",
     ),
     "no_route": (GOOD.replace('route = "r"', 'route = "q"'), "aircraft[0].route: no route named 'q'"),
+    "id_out_of_range": (GOOD.replace('route = "r"', 'route = "r"\nid = 10000'), "aircraft[0].id:"),
     "underground": (
         GOOD.replace("position_enu_m = [0.0, 0.0, 2000.0]", "position_enu_m = [0.0, 0.0, 10.0]"),
         "aircraft[0].position_enu_m: aircraft start airborne",

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from uavsim.core.scenario import Scenario, load_scenario
+from uavsim.core.specs.base import MAVLINK_MAX_SYSID
 from uavsim.core.state import Commands
 from uavsim.flight.fleet import Controller, ControllerBase, Fleet, RouteController, uav_summary
 
@@ -181,6 +182,14 @@ def run_scenario(
     telemetry = None
     try:
         telemetry = _make_telemetry(sc, out, gcs_url, live=server, **(telemetry_options or {}))
+        if telemetry is not None and telemetry.unlinked:
+            u = telemetry.unlinked
+            print(
+                f"uavsim: warning: MAVLink system ids stop at {MAVLINK_MAX_SYSID}: the GCS does not see "
+                f"{len(u)} aircraft (ids {u[0]}-{u[-1]}); they are in the MCAP log and the live view",
+                file=sys.stderr,
+                flush=True,
+            )
         fleet = Fleet(sc, seed=seed)
     except BaseException:
         if telemetry is not None:

@@ -35,7 +35,7 @@ from uavsim.core.errors import ScenarioError
 from uavsim.core.frames import Origin
 from uavsim.core.resources import aircraft_dir, resolve_scenario, shipped_scenarios
 from uavsim.core.sections import ARRAY_SECTIONS, SECTIONS, SectionError, declared_path, parse_spec
-from uavsim.core.specs.base import MAX_HEIGHT_M, MAX_RANGE_M, ScenarioFile
+from uavsim.core.specs.base import MAX_AIRCRAFT_ID, MAX_HEIGHT_M, MAX_RANGE_M, ScenarioFile
 from uavsim.core.specs.formation import check_formations
 from uavsim.core.specs.mission import check_mission
 
@@ -369,8 +369,8 @@ def parse_scenario(raw: dict[str, Any], path: Path) -> Scenario:
         heading = math.radians(a.heading_deg)
         for k in range(a.count):
             uid = a.id if a.id is not None else len(specs) + 1
-            if not 1 <= uid <= 250:
-                raise c.fail(f"{where}.id", f"must be within 1..250 (MAVLink system id), got {uid}")
+            if not 1 <= uid <= MAX_AIRCRAFT_ID:
+                raise c.fail(f"{where}.id", f"must be within 1..{MAX_AIRCRAFT_ID}, got {uid}")
             if uid in seen:
                 raise c.fail(f"{where}.id", f"duplicate aircraft id {uid}")
             seen.add(uid)

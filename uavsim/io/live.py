@@ -36,6 +36,7 @@ from typing import Any
 import foxglove
 from foxglove.websocket import Capability
 
+from uavsim.core.specs.base import MAX_AIRCRAFT_ID
 from uavsim.io.foxglove_schemas import SchemaRecord
 
 DEFAULT_PORT = 8765
@@ -95,8 +96,8 @@ def parse_request(kind: str, payload: bytes) -> dict[str, Any]:
         return {"factor": f}
     if kind == "rtl":
         u = d.get("uav")
-        if isinstance(u, bool) or not isinstance(u, int) or not 1 <= u <= 255:
-            raise LiveError(f"'uav' must be a sysid 1..255, got {u!r}")
+        if isinstance(u, bool) or not isinstance(u, int) or not 1 <= u <= MAX_AIRCRAFT_ID:
+            raise LiveError(f"'uav' must be an aircraft id 1..{MAX_AIRCRAFT_ID}, got {u!r}")
         return {"uav": u}
     if kind == "popup_threat":
         p = d.get("pos_enu_m")

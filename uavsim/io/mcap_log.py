@@ -53,6 +53,7 @@ from mcap.records import (
 )
 
 from uavsim.core.errors import LinkError
+from uavsim.core.specs.base import MAX_AIRCRAFT_ID
 from uavsim.core.state import UAVState
 from uavsim.io.foxglove_schemas import FOXGLOVE_TYPES, SchemaRecord, foxglove_schema
 
@@ -88,7 +89,7 @@ STATE_SCHEMA: dict[str, Any] = {
     "resolution and 8 significant digits elsewhere; null = not finite.",
     "type": "object",
     "properties": {
-        "uav_id": {"type": "integer", "minimum": 1, "maximum": 255},
+        "uav_id": {"type": "integer", "minimum": 1, "maximum": MAX_AIRCRAFT_ID},
         **{
             n: {"type": "array", "items": _NUM_OR_NULL, "minItems": k, "maxItems": k}
             for n, k in STATE_VEC_FIELDS

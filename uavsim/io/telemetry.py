@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from uavsim.core.frames import Origin
+from uavsim.core.specs.base import MAVLINK_MAX_SYSID
 from uavsim.core.state import UAVState
 from uavsim.io import foxglove_msgs as fm
 from uavsim.io.console import ScenePublisher
@@ -170,7 +171,9 @@ class Telemetry:
     origin : Origin
         Scenario origin of the ENU frame.
     uavs : list[tuple[int, str]]
-        ``(sysid, type name)`` per UAV, sysids 1..255.
+        ``(id, type name)`` per UAV. Ids 1..250 (:data:`~uavsim.core.specs.base.MAVLINK_MAX_SYSID`)
+        are also MAVLink system ids; the UAVs above them are logged and streamed live but not
+        sent to the GCS (:attr:`unlinked`).
     gcs_url : str or list of str, optional
         One or more ``udpout:`` / ``udpin:`` / ``tcp:`` / ``tcpin:`` ``HOST:PORT`` endpoints;
         ``None`` = no MAVLink at all.
@@ -232,10 +235,13 @@ class Telemetry:
                 raise ValueError("a signing key needs a GCS link (gcs_url)")
             key = load_signing_key(Path(signing_key_file))
         self.link: MavlinkLink | None = None
+        #: UAVs a GCS cannot see: ids above the one-byte MAVLink system id range.
+        self.unlinked = sorted(i for i in self._types if i > MAVLINK_MAX_SYSID) if gcs_url else []
+        self._linked = {i for i in self._types if i <= MAVLINK_MAX_SYSID}
         if gcs_url:
             self.link = MavlinkLink(
                 gcs_url,
-                [i for i, _ in self.uavs],
+                sorted(self._linked),
                 origin,
                 listen=listen,
                 rates_hz=mav_rates,
@@ -331,11 +337,12 @@ class Telemetry:
             )
         if self.link is not None:
             for key, base in world.get("bases", {}).items():
-                if int(key) in self._types:
+                if int(key) in self._linked:
                     b = np.asarray(base, dtype=float)
                     self.link.set_home(int(key), self._geo(b)[2], b)
             for uid, wps in routes.items():
-                self.link.set_mission_enu(uid, wps)
+                if uid in self._linked:
+                    self.link.set_mission_enu(uid, wps)
         self._started = True
 
     def on_tick(self, t_s: float, states: dict[int, UAVState]) -> None:
@@ -381,6 +388,8 @@ class Telemetry:
         if self.live is not None:
             self.live.broadcast_time(t_s)
         if self.link is not None:
+            if self.unlinked:  # a fleet beyond the system ids: the GCS gets the first 250
+                states = {u: s for u, s in states.items() if u in self._linked}
             self.link.tick(t_s, states)
         if log.maybe_flush(t_s) and self.link is not None:
             self.link.flush()
@@ -425,7 +434,7 @@ class Telemetry:
         self.log.write(
             self.log.channel("/log", "foxglove.Log"), ts, fm.log_message(ts, level, f"[{kind}] {text}", name)
         )
-        if self.link is not None and (uav_id is None or uav_id in self._types):
+        if self.link is not None and (uav_id is None or uav_id in self._linked):
             # per-UAV texts from that UAV; mission-wide ones (allocation, t_a, ...) from the first
             sev = EVENT_SEVERITY.get(kind, _STATUSTEXT_SEVERITY.get(level, 6))
             self.link.status_text(uav_id, f"{kind}: {text}", sev)
@@ -445,18 +454,18 @@ class Telemetry:
             {"t_s": t, "uav_id": uav_id, "waypoints_enu_m": wps.tolist()},
         )
         self._scene.set_route(uav_id, wps)  # the whole scene goes out on the next tick
-        if self.link is not None:
+        if self.link is not None and uav_id in self._linked:
             self.link.set_mission_enu(uav_id, wps)
 
     def set_gcs_mission(self, uav_id: int, waypoints_enu_m) -> None:
         """The whole remaining plan of a UAV (every leg, home last) as its GCS mission only."""
-        if self._closed or self.link is None or uav_id not in self._types:
+        if self._closed or self.link is None or uav_id not in self._linked:
             return
         self.link.set_mission_enu(uav_id, self._as_route(waypoints_enu_m))
 
     def set_mode(self, uav_id: int, mode: str) -> None:
         """ArduPlane mode name the GCS sees for ``uav_id`` (mission-layer decisions)."""
-        if self.link is not None and uav_id in self._types:
+        if self.link is not None and uav_id in self._linked:
             self.link.set_mode(uav_id, mode)
 
     def poll_commands(self) -> list[GcsCommand]:
@@ -482,6 +491,7 @@ class Telemetry:
         d: dict[str, Any] = {"mcap_messages": self.log.n_messages, "mcap_flushes": self.log.n_flushes}
         if self.link is not None:
             d.update({f"mavlink_{k}": v for k, v in vars(self.link.stats).items()})
+            d["mavlink_unlinked_uavs"] = len(self.unlinked)
         return d
 
     def close(self) -> None:

@@ -25,6 +25,12 @@ MAX_RANGE_M = 1.0e6
 MAX_HEIGHT_M = 15_000.0
 #: Longest run accepted [s] (one day of sim time).
 MAX_DURATION_S = 86_400.0
+#: Highest aircraft id. Ids 1..MAVLINK_MAX_SYSID are also the aircraft's MAVLink system ids
+#: (one byte on the wire, 255 being the GCS's); a fleet may go beyond them, and the aircraft
+#: above are then in the MCAP log and the live view but not on a MAVLink link.
+MAX_AIRCRAFT_ID = 9999
+#: Highest aircraft id that is also a MAVLink system id.
+MAVLINK_MAX_SYSID = 250
 #: Smallest JSBSim step accepted [s].
 MIN_DT_S = 1.0e-3
 
@@ -107,8 +113,8 @@ class AircraftEntry:
         default=None,
         metadata={
             "min": 1,
-            "max": 250,
-            "doc": "MAVLink system id (default: next in file order); not with count > 1.",
+            "max": MAX_AIRCRAFT_ID,
+            "doc": "Aircraft id, also its MAVLink system id up to 250 (default: next in file order); not with count > 1.",
             "default_doc": "next free",
         },
     )
@@ -130,7 +136,7 @@ class AircraftEntry:
     )
     group: str | None = field(default=None, metadata={"doc": "Formation group name."})
     count: int = field(
-        default=1, metadata={"min": 1, "max": 250, "doc": "Number of aircraft this entry makes."}
+        default=1, metadata={"min": 1, "max": MAX_AIRCRAFT_ID, "doc": "Number of aircraft this entry makes."}
     )
     spacing_enu_m: Vec3 = field(
         default=(0.0, 0.0, 0.0),
@@ -179,7 +185,7 @@ class ScenarioFile:
     )
     origin: OriginSpec = field(metadata={"doc": "Origin of the local ENU frame."})
     aircraft: tuple[AircraftEntry, ...] = field(
-        metadata={"min_items": 1, "max_items": 250, "doc": "The aircraft (at most 250 MAVLink system ids)."}
+        metadata={"min_items": 1, "max_items": MAX_AIRCRAFT_ID, "doc": "The aircraft."}
     )
     name: str | None = field(default=None, metadata={"doc": "Run name.", "default_doc": "file stem"})
     description: str = field(default="", metadata={"doc": "Free text."})

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from uavsim.core.sections import register
-from uavsim.core.specs.base import _POS, MAX_DURATION_S, Vec3
+from uavsim.core.specs.base import _POS, MAX_AIRCRAFT_ID, MAX_DURATION_S, Vec3
 
 _POSITIVE = {"min": 0.0, "min_exclusive": True}
 _SHAPES = ("wedge", "v", "echelon", "line_abreast", "column", "box")
@@ -191,7 +191,7 @@ class LossSection:
     t_s: float = field(
         metadata={"unit": "s", "min": 0.0, "max": MAX_DURATION_S, "doc": "When; within the run."}
     )
-    uav: int = field(metadata={"min": 1, "max": 250, "doc": "Member id."})
+    uav: int = field(metadata={"min": 1, "max": MAX_AIRCRAFT_ID, "doc": "Member id."})
 
 
 SHAPE_KEYS = (
@@ -212,7 +212,12 @@ class FormationSection:
     group: str = field(metadata={"doc": "Members: the aircraft whose group is this name."})
     leader: int | None = field(
         default=None,
-        metadata={"min": 1, "max": 250, "doc": "Leader id.", "default_doc": "lowest-id non-strike member"},
+        metadata={
+            "min": 1,
+            "max": MAX_AIRCRAFT_ID,
+            "doc": "Leader id.",
+            "default_doc": "lowest-id non-strike member",
+        },
     )
     shape: str = field(default="wedge", metadata={"choices": _SHAPES, "doc": "Formation shape."})
     lateral_spacing_m: float = field(

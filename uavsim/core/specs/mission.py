@@ -19,7 +19,7 @@ from typing import Any
 from decision.errors import InvalidInput
 from decision.threats import NoFlyZone, Radar, ThreatField, WeaponSite, WeatherZone
 from uavsim.core.sections import register
-from uavsim.core.specs.base import _POS, MAX_DURATION_S, MAX_RANGE_M, Vec3
+from uavsim.core.specs.base import _POS, MAX_AIRCRAFT_ID, MAX_DURATION_S, MAX_RANGE_M, Vec3
 
 _POSITIVE = {"min": 0.0, "min_exclusive": True}
 _Z = {"unit": "m", "min": -1e9, "max": 1e9}
@@ -448,7 +448,9 @@ class EventSection:
     radar: RadarSection | None = field(default=None, metadata={"doc": "popup_threat: a radar."})
     weapon: WeaponSection | None = field(default=None, metadata={"doc": "popup_threat: a weapon site."})
     no_fly: NoFlySection | None = field(default=None, metadata={"doc": "popup_threat: a no-fly zone."})
-    uav: int | None = field(default=None, metadata={"min": 1, "max": 250, "doc": "kill: the aircraft id."})
+    uav: int | None = field(
+        default=None, metadata={"min": 1, "max": MAX_AIRCRAFT_ID, "doc": "kill: the aircraft id."}
+    )
 
     def __post_init__(self) -> None:
         given = [k for k in ("radar", "weapon", "no_fly") if getattr(self, k) is not None]
