@@ -236,3 +236,44 @@ def test_near_mode_yielder_keeps_its_route_sideways_in_moving_air():
     assert moving.a_enu_m[:2].tolist() == [0.0, 0.0] and moving.b_enu_m[:2].tolist() == [100.0, 0.0]
     # Both drop back DROP_BACK_MPS (6 m/s) below the other's 40 m/s.
     assert still.v_cmd_mps == moving.v_cmd_mps == pytest.approx(34.0)
+
+
+def _cross_side_descent_h(filter_s: float, closing_mps: float, sides=(-1.0, 1.0)) -> float:
+    """Height command of captured wingman 3, 56 m above its slot height, 41 m sideways from
+    captured wingman 2 at that height and closing on it at ``closing_mps`` (slots 60 m
+    apart; capture radius 15 m, both within it). ``sides`` are those of 2 and 3."""
+    fs = _fs(FormationParams())
+    fs.slots.update({1: Slot(0, 0, 0), 2: Slot(60, 0, 0), 3: Slot(120, 0, 0)})
+    slot_world = np.array([[0.0, -60.0, 1000.0], [0.0, -110.0, 1000.0]])
+    j = LayeredJoin(30.0, enabled=True, filter_s=filter_s)
+    v = np.array([40.0, 0.0, 0.0])
+    states = {
+        1: UAVState(pos_enu_m=np.array([0.0, 0.0, 1000.0]), vel_enu_mps=v),
+        2: UAVState(pos_enu_m=np.array([0.0, -60.0, 1000.0]), vel_enu_mps=v),
+        3: UAVState(pos_enu_m=np.array([0.0, -101.0, 1056.0]), vel_enu_mps=v + [0.0, closing_mps, 0.0]),
+    }
+    j.on_relayout(fs, states)
+    j.side = {2: sides[0], 3: sides[1]}
+    routes = {2: _route(1000.0), 3: _route(1000.0)}
+    if filter_s > 0.0:
+        j.apply(fs, [2, 3], states, routes, slot_world, dt_s=0.05)
+    else:
+        j.apply(fs, [2, 3], states, routes, slot_world)
+    assert j._captured[2] and j._captured[3]
+    assert routes[2].h_cmd_m == pytest.approx(1000.0)  # the one at its slot height stays there
+    return routes[3].h_cmd_m
+
+
+def test_captured_pair_of_opposite_sides_closing_sideways_holds_its_height_gap_in_moving_air():
+    """Paper scenario 1, 10 m/s from 60 deg: an upper-side wingman descending onto its slot
+    met a lower-side one 41 m away and closing at 2 m/s (29.7 m). Now it holds until clear."""
+    assert _cross_side_descent_h(0.0, 2.0) == pytest.approx(1000.0)  # still air: unchanged
+    assert _cross_side_descent_h(8.0, 2.0) == pytest.approx(1056.0)  # closing: holds
+    assert _cross_side_descent_h(8.0, -2.0) == pytest.approx(1000.0)  # opening: descends
+    assert _cross_side_descent_h(8.0, 0.0) == pytest.approx(1000.0)  # 41 m and steady: clear
+
+
+def test_captured_pair_of_one_side_is_clear_only_if_it_stays_apart_in_moving_air():
+    # the same pair on one side: the look-ahead (closest approach within 15 s) decides too
+    assert _cross_side_descent_h(8.0, 2.0, sides=(1.0, 1.0)) == pytest.approx(1056.0)
+    assert _cross_side_descent_h(8.0, 0.0, sides=(1.0, 1.0)) == pytest.approx(1000.0)

@@ -26,6 +26,10 @@ LAYER_RADIUS_M = 1500.0
 #: Moving air: two captured aircraft pass each other in height freely only when at least
 #: this many separation thresholds apart horizontally.
 CAPTURED_CLEAR = 1.3
+#: Moving air: ... and when they stay so apart over this look-ahead [s] (straight-line
+#: closest approach). A captured aircraft may sway 2 capture radii off its slot, so two
+#: of them can close sideways while one descends a layer onto its slot height (20-25 s).
+CAPTURED_LOOKAHEAD_S = 15.0
 
 
 class LayeredJoin:
@@ -207,7 +211,9 @@ class LayeredJoin:
                 # pair closer than CAPTURED_CLEAR times the threshold horizontally neither
                 # closes on the other in height (the one descending onto its slot waits until
                 # the gust sway is over), and neither is pushed away.
-                clear = (d2 >= (CAPTURED_CLEAR * self._thr) ** 2).tolist()
+                # The test is on the closest approach within CAPTURED_LOOKAHEAD_S, not on the
+                # distance now (an aircraft 41 m away and closing at 2 m/s is not clear).
+                clear = self._clear(mem, mem, states)
             else:
                 clear = None
             # t: the compact stack (a layer beyond the inward aircraft's commands; captured
@@ -248,9 +254,67 @@ class LayeredJoin:
                 t[m] = max(lo, min(t[m], max(u[m], hi)))
             for m in mem:
                 h = base + side * t[m]
-                r = routes[m]
                 if abs(h - slot_h[m]) > 1.0:
                     fs.log.avoidances += 1
-                r.h_cmd_m = h
-                r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h])
-                r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h])
+                _set_height(routes[m], h)
+        if self.filter_s > 0.0:
+            self._hold_across_sides(wing, states, routes, y)
+
+    def _clear(self, rows: list[int], cols: list[int], states: Mapping[int, UAVState]) -> list[list[bool]]:
+        """Moving air: of each pair (row, column), True when their straight-line closest
+        horizontal approach within :data:`CAPTURED_LOOKAHEAD_S` is at least
+        :data:`CAPTURED_CLEAR` separation thresholds."""
+        p_r = np.array([states[m].pos_enu_m[:2] for m in rows])
+        p_c = np.array([states[m].pos_enu_m[:2] for m in cols])
+        v_r = np.array([states[m].vel_enu_mps[:2] for m in rows])
+        v_c = np.array([states[m].vel_enu_mps[:2] for m in cols])
+        dp = p_r[:, None, :] - p_c[None, :, :]
+        dv = v_r[:, None, :] - v_c[None, :, :]
+        t_c = np.clip(
+            -np.einsum("ijk,ijk->ij", dp, dv) / np.maximum(np.einsum("ijk,ijk->ij", dv, dv), 1e-9),
+            0.0,
+            CAPTURED_LOOKAHEAD_S,
+        )
+        dc = dp + dv * t_c[:, :, None]
+        return (np.einsum("ijk,ijk->ij", dc, dc) >= (CAPTURED_CLEAR * self._thr) ** 2).tolist()
+
+    def _hold_across_sides(
+        self,
+        wing: list[int],
+        states: Mapping[int, UAVState],
+        routes: dict[int, GuidanceRoute],
+        y: dict[int, float],
+    ) -> None:
+        """Moving air: two captured aircraft of opposite sides do not close in height unless clear.
+
+        The layers order each side's stack; the two stacks meet at the formation's height
+        band, where captured aircraft descend (or climb) onto their slots. Paper scenario 1,
+        10 m/s from 60 deg: a captured wingman of the upper side, 41 m sideways from a
+        captured one of the lower side and closing at 2 m/s, descended the 56 m onto its slot
+        height and the two met at 29.7 m. Of a captured pair not :meth:`_clear`, the upper
+        one is held no lower than a layer over the lower one's height (or where it is), the
+        lower one no higher than a layer under the upper one's (or where it is).
+        """
+        up = [m for m in wing if self.side.get(m, 1.0) > 0 and self._captured.get(m, False)]
+        dn = [m for m in wing if self.side.get(m, 1.0) < 0 and self._captured.get(m, False)]
+        if not up or not dn:
+            return
+        clear = self._clear(up, dn, states)
+        layer = self.layer_m
+        for i, m in enumerate(up):
+            for j, k in enumerate(dn):
+                if clear[i][j]:
+                    continue
+                lo = min(y[m], y[k] + layer)
+                if routes[m].h_cmd_m < lo:
+                    _set_height(routes[m], lo)
+                hi = max(y[k], y[m] - layer)
+                if routes[k].h_cmd_m > hi:
+                    _set_height(routes[k], hi)
+
+
+def _set_height(r: GuidanceRoute, h_m: float) -> None:
+    """Give guidance route ``r`` the height command ``h_m`` [m] (both reference points too)."""
+    r.h_cmd_m = h_m
+    r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h_m])
+    r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h_m])
