@@ -36,12 +36,6 @@ FORMED_AVOID_FRACTION = 0.3
 _PAIRS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def _set_height(r: GuidanceRoute, h_m: float) -> None:
-    r.h_cmd_m = h_m
-    r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h_m])
-    r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h_m])
-
-
 def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
     """``np.triu_indices(n, 1)``, cached (the group size rarely changes)."""
     p = _PAIRS.get(n)
@@ -176,8 +170,7 @@ class RightOfWay:
                     r.h_cmd_m = min(r.h_cmd_m, min(h_o, zo) - r_av)
             else:
                 r.h_cmd_m = h_o + side * r_av
-            r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], r.h_cmd_m])
-            r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], r.h_cmd_m])
+            r.set_height(r.h_cmd_m)
             # Moving air: a near-mode yielder keeps its induced route sideways (it leads back to
             # its slot, clear of the others'; frozen along the heading in a turn it drifts
             # across the next slot) and only changes height and speed.
@@ -283,12 +276,12 @@ class RightOfWay:
                 # the two move apart in height, each from the other's current height.
                 lo, hi = (a, b) if pa[2] <= pb[2] else (b, a)
                 if lo != fs.leader and lo in routes:
-                    _set_height(
-                        routes[lo], min(routes[lo].h_cmd_m, float(states[hi].pos_enu_m[2]) - self.avoid_m)
+                    routes[lo].set_height(
+                        min(routes[lo].h_cmd_m, float(states[hi].pos_enu_m[2]) - self.avoid_m)
                     )
                 if hi != fs.leader and hi in routes:
-                    _set_height(
-                        routes[hi], max(routes[hi].h_cmd_m, float(states[lo].pos_enu_m[2]) + self.avoid_m)
+                    routes[hi].set_height(
+                        max(routes[hi].h_cmd_m, float(states[lo].pos_enu_m[2]) + self.avoid_m)
                     )
             # behind: the one the other is ahead of, judged along the other's velocity.
             y, o = (a, b) if float(rel @ vb) > 0.0 else (b, a)

@@ -430,6 +430,12 @@ class GuidanceRoute:
     d_k: float
     error_m: float
 
+    def set_height(self, h_m: float) -> None:
+        """Fly this route at height ``h_m`` [m, ENU up]: the command and both reference points."""
+        self.h_cmd_m = h_m
+        self.a_enu_m = np.array([self.a_enu_m[0], self.a_enu_m[1], h_m])
+        self.b_enu_m = np.array([self.b_enu_m[0], self.b_enu_m[1], h_m])
+
 
 class WingmanGuidance:
     """Per-wingman induced-route generator: relay, d_k ramp, eqs. 7-10.

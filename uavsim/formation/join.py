@@ -256,7 +256,7 @@ class LayeredJoin:
                 h = base + side * t[m]
                 if abs(h - slot_h[m]) > 1.0:
                     fs.log.avoidances += 1
-                _set_height(routes[m], h)
+                routes[m].set_height(h)
         if self.filter_s > 0.0:
             self._hold_across_sides(wing, states, routes, y)
 
@@ -307,14 +307,7 @@ class LayeredJoin:
                     continue
                 lo = min(y[m], y[k] + layer)
                 if routes[m].h_cmd_m < lo:
-                    _set_height(routes[m], lo)
+                    routes[m].set_height(lo)
                 hi = max(y[k], y[m] - layer)
                 if routes[k].h_cmd_m > hi:
-                    _set_height(routes[k], hi)
-
-
-def _set_height(r: GuidanceRoute, h_m: float) -> None:
-    """Give guidance route ``r`` the height command ``h_m`` [m] (both reference points too)."""
-    r.h_cmd_m = h_m
-    r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h_m])
-    r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h_m])
+                    routes[k].set_height(hi)

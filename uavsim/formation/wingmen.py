@@ -345,9 +345,7 @@ class InducedRoutes:
                 continue
             # far mode already flies the slot's height plus the layer; near mode the slot's
             h = r.h_cmd_m + (dh if r.mode == "near" else 0.0)
-            r.h_cmd_m = h
-            r.a_enu_m = np.array([r.a_enu_m[0], r.a_enu_m[1], h])
-            r.b_enu_m = np.array([r.b_enu_m[0], r.b_enu_m[1], h])
+            r.set_height(h)
             if abs(float(states[m].pos_enu_m[2]) - h) <= LAYER_FIRST_TOL_M:
                 self._in_layer.add(m)
         for m in wing:  # then who waits: a move before it, or one it crosses, is on its layer
