@@ -122,7 +122,6 @@ def test_paper_scenario1_in_wind_arrival_spread_from_mcap(tmp_path):
     spreads = _flown_spreads(tmp_path, raw, s)
     print("flown arrival spreads [s]:", spreads)
     assert spreads and max(spreads.values()) <= 2.0, spreads
-    if s["separation"]["events"]:
-        # measured on aa7ac0d: one event, 29.7 m, UAVs 7 and 9 in blue1's first join (385 s);
-        # the Monte Carlo's events are in the first join and the transit too (README). Open.
-        pytest.xfail(f"separation in wind: {s['separation']}")
+    # 29.7 m in blue1's first join (UAVs 7 and 9 at 385 s) until the join's look-ahead and
+    # cross-side hold for captured pairs (uavsim.formation.join)
+    assert s["separation"]["events"] == 0, s["separation"]
