@@ -277,3 +277,47 @@ def test_captured_pair_of_one_side_is_clear_only_if_it_stays_apart_in_moving_air
     # the same pair on one side: the look-ahead (closest approach within 15 s) decides too
     assert _cross_side_descent_h(8.0, 2.0, sides=(1.0, 1.0)) == pytest.approx(1056.0)
     assert _cross_side_descent_h(8.0, 0.0, sides=(1.0, 1.0)) == pytest.approx(1000.0)
+
+
+def _slot_height_commands(params: FormationParams, ticks: int) -> list[float]:
+    """Wingman 2's route height on its slot while its D_h drops from 0 to -200 m at tick 1
+    (as when a group opens onto its post-split layers); leader at 2000 m, all formed."""
+    g = _guide(params)
+    fs = _fs(params)
+    fs.phase = "assembling"  # no turn preview (no route tracker here)
+    fs.slots.update({1: Slot(0, 0, 0), 2: Slot(60, 0, 0), 3: Slot(-60, 0, 0)})
+    v = np.array([40.0, 0.0, 0.0])
+    states = {
+        1: UAVState(
+            pos_enu_m=np.array([0.0, 0.0, 2000.0]), vel_enu_mps=v, groundspeed_mps=40.0, airspeed_mps=40.0
+        ),
+        2: UAVState(
+            pos_enu_m=np.array([0.0, -60.0, 2000.0]), vel_enu_mps=v, groundspeed_mps=40.0, airspeed_mps=40.0
+        ),
+        3: UAVState(
+            pos_enu_m=np.array([0.0, 60.0, 2000.0]), vel_enu_mps=v, groundspeed_mps=40.0, airspeed_mps=40.0
+        ),
+    }
+    g.set_transit_heights(1, fs.slots)
+    out = []
+    for k in range(ticks):
+        if k == 1:
+            fs.slots[2] = Slot(60, 0, -200.0)
+        routes, slot_world, _ = g.routes(fs, 0.05 * k, states, [2, 3], 0.05)
+        out.append(routes[2].h_cmd_m)
+        assert slot_world[0][2] == pytest.approx(2000.0 if k == 0 else 1800.0)  # the figures' slot
+    return out
+
+
+def test_a_new_slot_height_is_flown_at_a_bounded_rate_in_moving_air():
+    from uavsim.formation.wingmen import SLOT_HEIGHT_RATE_MPS
+
+    still = _slot_height_commands(FormationParams(turn_feedforward=False), 4)
+    assert still[1:] == pytest.approx([1800.0] * 3)  # still air: at once (unchanged)
+    n = int(200.0 / (SLOT_HEIGHT_RATE_MPS * 0.05)) + 3
+    moving = _slot_height_commands(FormationParams(ground_speed_tau_s=2.0, turn_feedforward=False), n)
+    steps = np.diff(moving)
+    assert moving[0] == pytest.approx(2000.0)
+    assert np.all(steps <= 0.0) and np.all(-steps <= SLOT_HEIGHT_RATE_MPS * 0.05 + 1e-9)
+    assert moving[1] == pytest.approx(2000.0 - SLOT_HEIGHT_RATE_MPS * 0.05)
+    assert moving[-1] == pytest.approx(1800.0)

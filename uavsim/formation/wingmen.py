@@ -38,6 +38,12 @@ from uavsim.formation.preview import leader_turn_rate, turn_rate_preview
 LAYER_FIRST_TOL_M = 8.0
 #: ... and leaves the layer for its slot's height once this close to the slot horizontally [m].
 LAYER_ARRIVE_M = 40.0
+#: Moving air: a wingman flies a change of its slot height D_h (eq. 9) at most this fast [m/s].
+#: Opening onto the post-split layers (paper scenario 1, Monte Carlo case 4, 7 m/s headwind),
+#: two wingmen of one column descending 200 and 240 m at the 2 m/s of the climb reference hit
+#: idle in the gusts, could not shed the descent's energy, overran their slots by 80 m and
+#: met at 13.3 m. 1.25 m/s opens 280 m over the 7 km of the opening at 31 m/s.
+SLOT_HEIGHT_RATE_MPS = 1.25
 
 
 class InducedRoutes:
@@ -99,6 +105,9 @@ class InducedRoutes:
         self._in_layer: set[int] = set()
         #: This tick's reference heading [rad] and ground speed [m/s] of each wingman's slot.
         self._ref_now: dict[int, tuple[float, float]] = {}
+        #: Moving air: the slot height D_h [m] each wingman flies to, moving to its slot's at
+        #: SLOT_HEIGHT_RATE_MPS.
+        self._dh_flown: dict[int, float] = {}
 
     def turn_rate(self, state: UAVState) -> float:
         """Rotation rate of a reference's slot frame (eq. 9 turns with its course) [rad/s], CCW +.
@@ -286,6 +295,8 @@ class InducedRoutes:
         flying ``v_ref`` [m/s] on heading ``phi_ref`` [rad]; ``omegas`` are the reference's turn
         rates for heading, speed and the course lead (with preview) [rad/s]."""
         omega, omega_v, omega_l = omegas
+        if self._moving_air:
+            se = self._flown_height(m, fs.slots[m].d_h_m, se, dt_s)
         if self.params.turn_feedforward:
             ref_h, ref_v = slot_velocity(v_ref, phi_ref, omega, slot)
             if omega_v != omega:  # a speed preview: the slot's speed at the previewed rate
@@ -318,6 +329,22 @@ class InducedRoutes:
         fs.log.switches[m] = self.guidance[m].relay.switches
         self._ref_now[m] = (phi_ref, v_ref)
         return route
+
+    def _flown_height(self, m: int, d_h_m: float, se: np.ndarray, dt_s: float) -> np.ndarray:
+        """Moving air: slot point ``se`` [m] of wingman ``m`` at the height it flies to now.
+
+        A new slot height ``d_h_m`` [m] (eq. 9, :data:`SLOT_HEIGHT_RATE_MPS`) is approached at
+        a bounded rate, so a wingman never descends onto it faster than it can hold its speed;
+        the first slot height of each wingman is taken as it is.
+        """
+        prev = self._dh_flown.get(m)
+        if prev is None or prev == d_h_m:
+            self._dh_flown[m] = d_h_m
+            return se
+        step = SLOT_HEIGHT_RATE_MPS * dt_s
+        now = d_h_m if abs(d_h_m - prev) <= step else prev + math.copysign(step, d_h_m - prev)
+        self._dh_flown[m] = now
+        return np.array([se[0], se[1], se[2] + (now - d_h_m)])
 
     def _layer_first(
         self, wing: list[int], states: Mapping[int, UAVState], routes: dict[int, GuidanceRoute]
