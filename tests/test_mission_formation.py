@@ -4,6 +4,7 @@ the altitude layers, the vertical opening (eq. 9 slot heights) and the split tri
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from mission_fakes import FakeMember, kinds, make_ctx
 
 from uavsim.mission.groups import OPEN_DIST_M, SPLIT_RADIUS_M, GroupFlight
@@ -15,6 +16,7 @@ class StandInGroup:
 
     def __init__(self, leader, members, tracker):
         self.leader, self.phase, self.tracker = leader, "route", tracker
+        self.slot_height_rate_mps = None  # new slot heights at once (still air)
         self.slots = {u: None for u in members if u != leader}
         self.heights: list[dict] = []
         self.released: list[int] = []
@@ -83,6 +85,28 @@ def test_opens_vertically_near_the_ip_and_splits_inside_the_split_radius():
     far[1].pos_enu_m = np.array([-2500.0 - SPLIT_RADIUS_M + 10.0, 0.0, 2000.0])
     gf.fly(2.0, far, 0.05, lambda g, t, s: split.append(g.name))
     assert split == ["blue"]
+
+
+def test_a_bounded_slot_height_rate_opens_the_group_early_enough():
+    """Moving air: the largest height change (2 layers) at the group's rate, flown at the
+    leader's ground speed, with OPEN_MARGIN; never nearer than OPEN_DIST_M."""
+    from uavsim.mission.groups import OPEN_MARGIN
+
+    ctx, log, _, gf, grp = _flight()
+    g = ctx.groups["blue"]
+    lead = ctx.member(1).state
+    lead.groundspeed_mps = 45.0
+    assert gf.open_distance_m(g, lead) == OPEN_DIST_M  # still air: the fixed distance
+    grp.slot_height_rate_mps = 0.1
+    want = OPEN_MARGIN * 2 * LAYER_M / 0.1 * 45.0
+    assert want > OPEN_DIST_M and gf.open_distance_m(g, lead) == pytest.approx(want)
+    grp.slot_height_rate_mps = 100.0
+    assert gf.open_distance_m(g, lead) == OPEN_DIST_M
+    grp.slot_height_rate_mps = 0.1
+    states = {u: ctx.member(u).state for u in (1, 2, 3, 4)}
+    states[1].pos_enu_m = np.array([-2500.0 - SPLIT_RADIUS_M - want + 100.0, 0.0, 2000.0])
+    gf.fly(0.0, states, 0.05, lambda *a: None)
+    assert grp.heights and "open" in kinds(log)  # opened long before the fixed distance
 
 
 def test_group_with_no_one_alive_is_over():

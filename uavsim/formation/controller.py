@@ -82,7 +82,7 @@ from uavsim.formation.preview import (
 from uavsim.formation.reconfig import LeaderSuccession, Reslotting
 from uavsim.formation.separation import SeparationMonitor
 from uavsim.formation.shapes import ShapeSpec, span_turn_bank_rad
-from uavsim.formation.wingmen import InducedRoutes
+from uavsim.formation.wingmen import SLOT_HEIGHT_RATE_MPS, InducedRoutes
 
 __all__ = [
     "CONFLICT_HORIZON_S",
@@ -273,6 +273,11 @@ class FormationController:
     @property
     def capture_m(self) -> float:
         return self.joiner.capture_m
+
+    @property
+    def slot_height_rate_mps(self) -> float | None:
+        """Fastest change of a wingman's slot height [m/s] (moving air); None: at once."""
+        return SLOT_HEIGHT_RATE_MPS if self.fs.params.ground_speed_tau_s > 0.0 else None
 
     @property
     def _side(self) -> dict[int, float]:

@@ -27,6 +27,11 @@ from uavsim.mission.state import LAYER_M, GroupState, MissionContext, Task
 #: its leader is this much farther than the split radius from the IP [m], so every
 #: aircraft is on its layer before the group fans out.
 OPEN_DIST_M = 7000.0
+#: ... or, when the slot heights change at a bounded rate (moving air), farther: the time
+#: the largest height change takes at that rate, at the leader's ground speed, times this.
+#: At the fixed distance a tailwind (45 m/s over the ground) left 280 m at 1.25 m/s a quarter
+#: undone at the split, and wingmen fanning out at close heights met (1.2 m).
+OPEN_MARGIN = 1.3
 
 #: The formation splits when its leader is this close to the IP [m].
 SPLIT_RADIUS_M = 1200.0
@@ -53,6 +58,10 @@ class _FormationAdapter:
     @property
     def tracker(self) -> Any:
         return self._ctl.tracker
+
+    @property
+    def slot_height_rate_mps(self) -> float | None:
+        return self._ctl.slot_height_rate_mps
 
     def commands(self, t_s: float, states: Mapping[int, UAVState], dt_s: float) -> dict[int, Commands]:
         return self._ctl.commands(t_s, states, dt_s)
@@ -174,7 +183,8 @@ class GroupFlight:
                 lead is not None
                 and g.controller.phase == "route"
                 and g.controller.slots
-                and np.hypot(*(lead.pos_enu_m[:2] - g.ip[:2])) < SPLIT_RADIUS_M + OPEN_DIST_M
+                and np.hypot(*(lead.pos_enu_m[:2] - g.ip[:2]))
+                < SPLIT_RADIUS_M + self.open_distance_m(g, lead)
             ):
                 self.open_vertically(g)
             if (
@@ -184,6 +194,23 @@ class GroupFlight:
             ):
                 split(g, t_s, states)
         return out
+
+    def open_distance_m(self, g: GroupState, lead: UAVState) -> float:
+        """How far before the split radius group ``g`` opens onto its layers [m].
+
+        :data:`OPEN_DIST_M`; with a bounded slot-height rate (moving air), at least
+        :data:`OPEN_MARGIN` times the distance the leader flies while the largest height
+        change is made at that rate.
+        """
+        rate = g.controller.slot_height_rate_mps
+        if rate is None:
+            return OPEN_DIST_M
+        alt = self.ctx.layer_alt
+        h0 = alt.get(g.controller.leader)
+        if h0 is None:
+            return OPEN_DIST_M
+        span = max((abs(alt[m] - h0) for m in g.controller.slots if m in alt), default=0.0)
+        return max(OPEN_DIST_M, OPEN_MARGIN * span / rate * lead.groundspeed_mps)
 
     def open_vertically(self, g: GroupState) -> None:
         """Give every wingman's slot the height of its post-split layer (D_h of eq. 9).

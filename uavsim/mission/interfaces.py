@@ -329,6 +329,11 @@ class FormationGroup(Protocol):
         """The leader's route follower (``waypoints``, ``done``, ``set_route``)."""
         ...
 
+    @property
+    def slot_height_rate_mps(self) -> float | None:
+        """Fastest change of a wingman's slot height [m/s]; None: new heights at once."""
+        ...
+
     def commands(self, t_s: float, states: Mapping[int, UAVState], dt_s: float) -> dict[int, Commands]:
         """Commands for the group's members this tick.
 
