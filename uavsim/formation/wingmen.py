@@ -46,6 +46,32 @@ LAYER_ARRIVE_M = 40.0
 SLOT_HEIGHT_RATE_MPS = 1.25
 
 
+class SlotHeightRamp:
+    """The slot height D_h (eq. 9) each wingman flies to, moving to its slot's at a bounded rate.
+
+    Parameters
+    ----------
+    rate_mps : float
+        Fastest change of the flown D_h [m/s]; a wingman's first slot height is taken as it is.
+    """
+
+    def __init__(self, rate_mps: float) -> None:
+        self.rate_mps = rate_mps
+        self._flown: dict[int, float] = {}
+
+    def flown(self, m: int, d_h_m: float, se: np.ndarray, dt_s: float) -> np.ndarray:
+        """Slot point ``se`` [m, ENU] of wingman ``m`` (slot height ``d_h_m`` [m]) at the height
+        it flies to this tick (``dt_s`` [s] after the last)."""
+        prev = self._flown.get(m)
+        if prev is None or prev == d_h_m:
+            self._flown[m] = d_h_m
+            return se
+        step = self.rate_mps * dt_s
+        now = d_h_m if abs(d_h_m - prev) <= step else prev + math.copysign(step, d_h_m - prev)
+        self._flown[m] = now
+        return np.array([se[0], se[1], se[2] + (now - d_h_m)])
+
+
 class InducedRoutes:
     """The :class:`~uavsim.formation.parts.WingmanGuide` of eqs. 7-10.
 
@@ -105,9 +131,7 @@ class InducedRoutes:
         self._in_layer: set[int] = set()
         #: This tick's reference heading [rad] and ground speed [m/s] of each wingman's slot.
         self._ref_now: dict[int, tuple[float, float]] = {}
-        #: Moving air: the slot height D_h [m] each wingman flies to, moving to its slot's at
-        #: SLOT_HEIGHT_RATE_MPS.
-        self._dh_flown: dict[int, float] = {}
+        self._heights = SlotHeightRamp(SLOT_HEIGHT_RATE_MPS)  # moving air only
 
     def turn_rate(self, state: UAVState) -> float:
         """Rotation rate of a reference's slot frame (eq. 9 turns with its course) [rad/s], CCW +.
@@ -296,7 +320,7 @@ class InducedRoutes:
         rates for heading, speed and the course lead (with preview) [rad/s]."""
         omega, omega_v, omega_l = omegas
         if self._moving_air:
-            se = self._flown_height(m, fs.slots[m].d_h_m, se, dt_s)
+            se = self._heights.flown(m, fs.slots[m].d_h_m, se, dt_s)
         if self.params.turn_feedforward:
             ref_h, ref_v = slot_velocity(v_ref, phi_ref, omega, slot)
             if omega_v != omega:  # a speed preview: the slot's speed at the previewed rate
@@ -329,22 +353,6 @@ class InducedRoutes:
         fs.log.switches[m] = self.guidance[m].relay.switches
         self._ref_now[m] = (phi_ref, v_ref)
         return route
-
-    def _flown_height(self, m: int, d_h_m: float, se: np.ndarray, dt_s: float) -> np.ndarray:
-        """Moving air: slot point ``se`` [m] of wingman ``m`` at the height it flies to now.
-
-        A new slot height ``d_h_m`` [m] (eq. 9, :data:`SLOT_HEIGHT_RATE_MPS`) is approached at
-        a bounded rate, so a wingman never descends onto it faster than it can hold its speed;
-        the first slot height of each wingman is taken as it is.
-        """
-        prev = self._dh_flown.get(m)
-        if prev is None or prev == d_h_m:
-            self._dh_flown[m] = d_h_m
-            return se
-        step = SLOT_HEIGHT_RATE_MPS * dt_s
-        now = d_h_m if abs(d_h_m - prev) <= step else prev + math.copysign(step, d_h_m - prev)
-        self._dh_flown[m] = now
-        return np.array([se[0], se[1], se[2] + (now - d_h_m)])
 
     def _layer_first(
         self, wing: list[int], states: Mapping[int, UAVState], routes: dict[int, GuidanceRoute]
