@@ -157,7 +157,7 @@ def test_origin_altitude_names_the_key():
             "mission.planner.max_climb_deg",
             "<= 45",
         ),
-        (lambda r: r["aircraft"][0].update(count=1000), "aircraft[0].count", "<= 250"),
+        (lambda r: r["aircraft"][0].update(count=10000), "aircraft[0].count", "<= 9999"),
         (
             lambda r: r["aircraft"][0].update(position_enu_m=[0.0, 0.0, 1e6]),
             "aircraft[0].position_enu_m",
