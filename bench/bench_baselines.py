@@ -35,7 +35,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from uavsim.batch.campaign import ResultLog, run_batch  # noqa: E402
+from uavsim.batch.campaign import ResultLog, case_metrics, run_batch  # noqa: E402
 from uavsim.core.scenario import load_scenario  # noqa: E402
 
 ALLOCATORS = ("satisficing", "greedy", "nearest")
@@ -44,14 +44,16 @@ SWEEP = [{"mission.allocator": a, "mission.coordination": c} for a in ALLOCATORS
 
 
 def case_figures(summary: dict[str, Any]) -> dict[str, Any]:
-    """The table's figures of one finished run's summary."""
+    """The table's figures of one finished run's summary (the batch's own per-case
+    numbers, :func:`~uavsim.batch.campaign.case_metrics`, plus the targets destroyed)."""
+    m = case_metrics(summary)
     return {
         "destroyed": sum(1 for t in summary["targets"] if t["destroyed"]),
         "n_targets": len(summary["targets"]),
-        "lost": sum(1 for u in summary["uavs"] if u["status"] in ("lost", "crashed")),
-        "spread": summary.get("arrival_spread_s"),
-        "mission_time": summary.get("mission_time_s"),
-        "success": bool(summary.get("success")),
+        "lost": (m["losses"] or 0) + (m["crashed"] or 0),
+        "spread": m["arrival_spread_s"],
+        "mission_time": m["mission_time_s"],
+        "success": bool(m["success"]),
     }
 
 

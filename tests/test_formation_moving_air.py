@@ -190,21 +190,26 @@ def _captured_descent_h(filter_s: float) -> float:
     fs = _fs(FormationParams())
     fs.slots.update({1: Slot(0, 0, 0), 2: Slot(35, 0, 0), 3: Slot(70, 0, 0)})
     slot_world = np.array([[0.0, -35.0, 1000.0], [0.0, -70.0, 1000.0]])
-    j = LayeredJoin(30.0, enabled=True, filter_s=filter_s)
     states = {
         1: UAVState(pos_enu_m=np.array([0.0, 0.0, 1000.0])),
         2: UAVState(pos_enu_m=np.array([0.0, -35.0, 1000.0])),
         3: UAVState(pos_enu_m=np.array([0.0, -70.0, 1040.0])),
     }
+    return _captured_pair_routes(fs, filter_s, states, slot_world, (1.0, 1.0))[3].h_cmd_m
+
+
+def _captured_pair_routes(fs, filter_s: float, states, slot_world, sides) -> dict:
+    """One layered-join tick of wingmen 2 and 3 (given ``sides``), both captured; their routes."""
+    j = LayeredJoin(30.0, enabled=True, filter_s=filter_s)
     j.on_relayout(fs, states)
-    j.side = {2: 1.0, 3: 1.0}
+    j.side = {2: sides[0], 3: sides[1]}
     routes = {2: _route(1000.0), 3: _route(1000.0)}
     if filter_s > 0.0:
         j.apply(fs, [2, 3], states, routes, slot_world, dt_s=0.05)
     else:
         j.apply(fs, [2, 3], states, routes, slot_world)
     assert j._captured[2] and j._captured[3]
-    return routes[3].h_cmd_m
+    return routes
 
 
 def test_captured_pair_too_close_sideways_does_not_close_in_height_in_moving_air():
@@ -245,21 +250,13 @@ def _cross_side_descent_h(filter_s: float, closing_mps: float, sides=(-1.0, 1.0)
     fs = _fs(FormationParams())
     fs.slots.update({1: Slot(0, 0, 0), 2: Slot(60, 0, 0), 3: Slot(120, 0, 0)})
     slot_world = np.array([[0.0, -60.0, 1000.0], [0.0, -110.0, 1000.0]])
-    j = LayeredJoin(30.0, enabled=True, filter_s=filter_s)
     v = np.array([40.0, 0.0, 0.0])
     states = {
         1: UAVState(pos_enu_m=np.array([0.0, 0.0, 1000.0]), vel_enu_mps=v),
         2: UAVState(pos_enu_m=np.array([0.0, -60.0, 1000.0]), vel_enu_mps=v),
         3: UAVState(pos_enu_m=np.array([0.0, -101.0, 1056.0]), vel_enu_mps=v + [0.0, closing_mps, 0.0]),
     }
-    j.on_relayout(fs, states)
-    j.side = {2: sides[0], 3: sides[1]}
-    routes = {2: _route(1000.0), 3: _route(1000.0)}
-    if filter_s > 0.0:
-        j.apply(fs, [2, 3], states, routes, slot_world, dt_s=0.05)
-    else:
-        j.apply(fs, [2, 3], states, routes, slot_world)
-    assert j._captured[2] and j._captured[3]
+    routes = _captured_pair_routes(fs, filter_s, states, slot_world, sides)
     assert routes[2].h_cmd_m == pytest.approx(1000.0)  # the one at its slot height stays there
     return routes[3].h_cmd_m
 

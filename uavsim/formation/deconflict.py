@@ -14,7 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from uavsim.core.state import UAVState
-from uavsim.formation.geometry import FormationParams, GuidanceRoute
+from uavsim.formation.geometry import FormationParams, GuidanceRoute, closest_approach
 from uavsim.formation.group import FormationState
 from uavsim.formation.parts import WingmanGuide
 
@@ -100,13 +100,7 @@ class RightOfWay:
         vel = np.array([states[m].vel_enu_mps for m in ids])
         dp = pos[ju] - pos[iu]
         dv = vel[ju] - vel[iu]
-        # Closest point of approach within the look-ahead horizon (t* = 0 when diverging).
-        t_star = np.clip(
-            -np.einsum("ij,ij->i", dp, dv) / np.maximum(np.einsum("ij,ij->i", dv, dv), 1e-9),
-            0.0,
-            CONFLICT_HORIZON_S,
-        )
-        dc = dp + dv * t_star[:, None]
+        dc = closest_approach(dp, dv, CONFLICT_HORIZON_S)
         # sqrt(add.reduce(x * x)): what numpy.linalg.norm(x, axis=1) computes, minus its overhead.
         d: np.ndarray = np.sqrt(np.add.reduce(dc * dc, axis=1))
         # Straight-line prediction only for pairs with a member on the far route (joining,

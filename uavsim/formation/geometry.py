@@ -566,6 +566,29 @@ class WingmanGuidance:
         return GuidanceRoute(a, b, float(b[2]), v, mode, self.d_k, err)
 
 
+def closest_approach(dp_m: np.ndarray, dv_mps: np.ndarray, horizon_s: float) -> np.ndarray:
+    """Relative positions at the straight-line closest approach within ``horizon_s``.
+
+    Parameters
+    ----------
+    dp_m, dv_mps : ndarray (P, k)
+        Relative positions [m] and velocities [m/s] of P pairs (k = 2 or 3 axes).
+    horizon_s : float
+        Look-ahead [s]: the approach time is clipped to [0, horizon_s] (0 when diverging).
+
+    Returns
+    -------
+    ndarray (P, k)
+        ``dp + dv t*`` [m], ``t* = clip(-dp.dv / |dv|^2, 0, horizon_s)``.
+    """
+    t_star = np.clip(
+        -np.einsum("ij,ij->i", dp_m, dv_mps) / np.maximum(np.einsum("ij,ij->i", dv_mps, dv_mps), 1e-9),
+        0.0,
+        horizon_s,
+    )
+    return dp_m + dv_mps * t_star[:, None]
+
+
 def far_route_distance(d_xy_m, leader_heading_rad: float) -> float:
     """The d_L1 of eq. 10 on the far (oriented) route [m].
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from uavsim.core.state import UAVState
-from uavsim.formation.geometry import GuidanceRoute
+from uavsim.formation.geometry import GuidanceRoute, closest_approach
 from uavsim.formation.group import FormationState
 
 #: Layered join: height constraints bind aircraft at most this far apart horizontally
@@ -268,15 +268,11 @@ class LayeredJoin:
         p_c = np.array([states[m].pos_enu_m[:2] for m in cols])
         v_r = np.array([states[m].vel_enu_mps[:2] for m in rows])
         v_c = np.array([states[m].vel_enu_mps[:2] for m in cols])
-        dp = p_r[:, None, :] - p_c[None, :, :]
-        dv = v_r[:, None, :] - v_c[None, :, :]
-        t_c = np.clip(
-            -np.einsum("ijk,ijk->ij", dp, dv) / np.maximum(np.einsum("ijk,ijk->ij", dv, dv), 1e-9),
-            0.0,
-            CAPTURED_LOOKAHEAD_S,
-        )
-        dc = dp + dv * t_c[:, :, None]
-        return (np.einsum("ijk,ijk->ij", dc, dc) >= (CAPTURED_CLEAR * self._thr) ** 2).tolist()
+        dp = (p_r[:, None, :] - p_c[None, :, :]).reshape(-1, 2)
+        dv = (v_r[:, None, :] - v_c[None, :, :]).reshape(-1, 2)
+        dc = closest_approach(dp, dv, CAPTURED_LOOKAHEAD_S)
+        d2 = np.einsum("ij,ij->i", dc, dc).reshape(len(rows), len(cols))
+        return (d2 >= (CAPTURED_CLEAR * self._thr) ** 2).tolist()
 
     def _hold_across_sides(
         self,
