@@ -20,8 +20,13 @@ Usage::
     python bench/bench_baselines.py [--runs N] [--workers K] [--out DIR] [--resume]
                                     [--table] [SCENARIO ...]
 
-(default: 16 runs of paper_scenario1 and paper_scenario2 into logs/baselines/<scenario>;
-``mini_raid --runs 2`` for a quick look).
+(default: 16 runs of paper_scenario1 and paper_scenario2 into
+bench/results/baselines/<scenario>, which holds the table's runs so far: ``--resume``
+continues it, on any machine with the same scenario files; ``mini_raid --runs 2 --out
+logs/x`` for a quick look).
+
+After the table, a paired one: satisficing + ETA against every other combination on the
+seeds both finished, as wins, ties and losses per figure (:func:`paired_rows`).
 """
 
 from __future__ import annotations
@@ -85,6 +90,60 @@ def table_rows(scenario: str, rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+# The paper's system, against which every other combination is paired seed by seed.
+REFERENCE = 0
+# (figure, True when more is better): the paired comparison's columns.
+PAIRED = (("destroyed", True), ("lost", False), ("spread", False), ("mission_time", False))
+
+
+def paired_rows(scenario: str, rows: list[dict[str, Any]]) -> list[str]:
+    """Satisficing + ETA against each other combination on the seeds both finished.
+
+    For each figure of :data:`PAIRED`, ``W-T-L`` counts the seeds where the reference was
+    better, equal or worse (a spread that is None on either side, no arrival to spread,
+    leaves that seed out of the spread column). Equal spreads and mission times are those
+    within 0.01 s, the summaries' resolution.
+    """
+    by_point: dict[int, dict[int, dict[str, Any]]] = {}
+    for r in rows:
+        if r["status"] == "ok" and r["summary"]:
+            by_point.setdefault(r["point"], {})[r["run"]] = case_figures(r["summary"])
+    ref = by_point.get(REFERENCE, {})
+    lines = []
+    for point, combo in enumerate(SWEEP):
+        if point == REFERENCE:
+            continue
+        other = by_point.get(point, {})
+        runs = sorted(set(ref) & set(other))
+        cols = []
+        for key, more_better in PAIRED:
+            w = t = lo = 0
+            for run in runs:
+                a, b = ref[run][key], other[run][key]
+                if a is None or b is None:
+                    continue
+                if abs(a - b) <= 0.01:
+                    t += 1
+                elif (a > b) == more_better:
+                    w += 1
+                else:
+                    lo += 1
+            cols.append(f"{w}-{t}-{lo}")
+        lines.append(
+            f"{scenario:16s} {combo['mission.allocator']:12s} {combo['mission.coordination']:5s} "
+            f"{len(runs):3d}  " + "  ".join(f"{c:>10s}" for c in cols)
+        )
+    return lines
+
+
+PAIRED_HEADER = (
+    "satisficing + eta against each combination, same seeds: W-T-L = seeds where it was "
+    "better-equal-worse\n"
+    f"{'scenario':16s} {'allocator':12s} {'coord':5s} {'N':>3s}  "
+    + "  ".join(f"{name:>10s}" for name in ("destroyed", "lost", "spread", "mission s"))
+)
+
+
 HEADER = (
     f"{'scenario':16s} {'allocator':12s} {'coord':5s} {'N':>3s} {'destroyed':>13s} "
     f"{'lost':>11s} {'worst':>7s} {'median':>7s} {'mission s':>9s} success\n"
@@ -98,11 +157,17 @@ def main() -> None:
     ap.add_argument("scenarios", nargs="*", default=["paper_scenario1", "paper_scenario2"])
     ap.add_argument("--runs", type=int, default=16, help="seeded runs per combination (default 16)")
     ap.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    ap.add_argument("--out", type=Path, default=REPO / "logs" / "baselines", help="results root")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=REPO / "bench" / "results" / "baselines",
+        help="results root (default bench/results/baselines)",
+    )
     ap.add_argument("--resume", action="store_true", help="continue the batches under --out")
     ap.add_argument("--table", action="store_true", help="print the table of what --out holds; run nothing")
     a = ap.parse_args()
     print(HEADER, flush=True)
+    paired: dict[str, list[dict[str, Any]]] = {}
     for scen in a.scenarios:
         path = REPO / "scenarios" / f"{scen}.toml"
         out = a.out / scen
@@ -121,6 +186,12 @@ def main() -> None:
             )
             rows = res.rows
         for line in table_rows(scen, rows):
+            print(line, flush=True)
+        paired[scen] = rows
+    print()
+    print(PAIRED_HEADER)
+    for scen, rows in paired.items():
+        for line in paired_rows(scen, rows):
             print(line, flush=True)
 
 

@@ -213,6 +213,31 @@ def test_resume_refuses_a_different_batch_and_plain_rerun_overwrites_nothing(tmp
     assert (tmp_path / "batch.csv").read_text() == before
 
 
+def test_resume_follows_the_scenario_text_not_its_path(tmp_path):
+    """A moved scenario file of the same text resumes; an edited one is refused by digest;
+    a manifest from before the digests (path only) still resumes from that path."""
+    src = tmp_path / "a" / "s.toml"
+    src.parent.mkdir()
+    src.write_bytes(SCENARIO.read_bytes())
+    out = tmp_path / "out"
+    run_batch(src, runs=4, seed=5, out_dir=out, case_fn=batch_cases.fake_case)
+    lines = (out / "batch.csv").read_text().splitlines(keepends=True)
+    (out / "batch.csv").write_text("".join(lines[:3]))  # two cases done
+    moved = tmp_path / "b" / "s.toml"
+    moved.parent.mkdir()
+    moved.write_bytes(src.read_bytes())
+    assert run_batch(moved, runs=4, seed=5, out_dir=out, case_fn=batch_cases.fake_case, resume=True).ran == 2
+    moved.write_text(moved.read_text() + "\n# edited\n")
+    with pytest.raises(BatchError, match="not the one the batch began with"):
+        run_batch(moved, runs=4, seed=5, out_dir=out, case_fn=batch_cases.fake_case, resume=True)
+    m = json.loads((out / "batch.json").read_text())
+    del m["scenario_sha256"]  # as written before the digests
+    (out / "batch.json").write_text(json.dumps(m))
+    assert run_batch(src, runs=4, seed=5, out_dir=out, case_fn=batch_cases.fake_case, resume=True).ran == 0
+    with pytest.raises(BatchError, match="scenario was"):
+        run_batch(moved, runs=4, seed=5, out_dir=out, case_fn=batch_cases.fake_case, resume=True)
+
+
 def test_retry_failed_reruns_only_failed_cases(tmp_path):
     first = run_batch(SCENARIO, runs=9, seed=3, workers=2, out_dir=tmp_path, case_fn=batch_cases.raising_case)
     n_bad = len(first.failed)

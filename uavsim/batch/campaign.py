@@ -16,7 +16,9 @@ Every case's outcome is appended to ``OUT/batch.csv`` as it finishes (one line, 
 and fsync'ed), so an interrupted batch loses nothing done and ``resume=True`` runs only
 the cases without a line. ``OUT/batch.json`` records what the batch is (scenario, seed,
 runs, overrides, sweep) so a resume with different settings is refused rather than
-mixing two batches in one file.
+mixing two batches in one file. The scenario is recorded by its path and the SHA-256 of its
+text: a resume of the same text from another path (the batch folder and the repository moved
+to another machine) is accepted, an edited scenario file is refused.
 
 A case that raises, whose worker process dies, or that overruns its time limit is
 recorded with ``status = "failed"`` and the reason; the others complete.
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import hashlib
 import io
 import itertools
 import json
@@ -464,6 +467,7 @@ def _manifest(
 ) -> dict[str, Any]:
     m = {
         "scenario": str(scenario),
+        "scenario_sha256": _file_sha256(scenario),
         "seed": seed,
         "runs": runs,
         "overrides": dict(overrides),
@@ -474,12 +478,27 @@ def _manifest(
     return json.loads(json.dumps(m))
 
 
+def _file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def _check_manifest(path: Path, want: dict[str, Any]) -> None:
     try:
         have = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise BatchError(f"{path}: cannot read the batch description: {exc}") from None
-    for k in sorted(set(want) | {"vary"}):
+    keys = set(want) | {"vary"}
+    if "scenario_sha256" not in have:
+        keys.discard("scenario_sha256")  # a batch begun before digests: its path decides
+    elif have["scenario_sha256"] == want["scenario_sha256"]:
+        keys.discard("scenario")  # the same text, wherever it lies now
+    else:
+        raise BatchError(
+            f"cannot resume {path.parent}: the scenario file {want['scenario']} is not the one the "
+            f"batch began with ({have.get('scenario')}, SHA-256 {have['scenario_sha256'][:12]}..., "
+            f"now {want['scenario_sha256'][:12]}...); restore it or use another --out"
+        )
+    for k in sorted(keys):
         v = want.get(k)
         if have.get(k) != v:
             raise BatchError(
