@@ -50,9 +50,10 @@ def _flown_spreads(out: Path, raw: dict, summary: dict) -> dict[str, float]:
 
 
 # 60 deg: before the re-slot layers (uavsim/formation/layers.py) members 9 and 16 crossed
-# 27.6 m apart in the box-to-wedge change. Over 12 wind directions (README) one event is left:
-# 28.8 m from 340 deg, two members on one layer converging in turn 2.
-@pytest.mark.parametrize("wind_from_deg", [60.0, 270.0])
+# 27.6 m apart in the box-to-wedge change. 340 deg: that change fell due as the leader began a
+# turn, and members 6 and 13, given one layer, closed to 28.8 m; it now waits for the end of
+# the turn (Reslotting.scheduled_changes) and keeps 45.0 m.
+@pytest.mark.parametrize("wind_from_deg", [60.0, 270.0, 340.0])
 def test_formation_demo_light_turbulence_keeps_geometry(wind_from_deg):
     wind = dict(WIND, wind_from_deg=wind_from_deg)
     s = run_scenario(

@@ -99,3 +99,61 @@ def test_release_scripted_loss_and_missing_hand_over():
     with pytest.raises(FormationError, match="no hand_over"):
         succ.handle_losses(fs, 7.0, _states(ON_LINE, {1: "crashed"}))
     assert math.isfinite(fs.log.reconfigs[-1].t_start_s)
+
+
+def _turning_parts(moving_air: bool, tracker):
+    """A formed group with a shape change due at 10 s and the leader's tracker ``tracker``."""
+    params = FormationParams(v_min_mps=30.0, v_max_mps=55.0, ground_speed_tau_s=2.0 if moving_air else 0.0)
+    kinds = {1: "ew_uav", 2: "ew_uav", 3: "ew_uav"}
+    change = ShapeChange(10.0, ShapeSpec("column", 60.0, 60.0))
+    group = GroupSpec("g", 1, kinds, ShapeSpec("line_abreast", 60.0, 60.0), params, changes=(change,))
+    fs = FormationState(group, params, group.shape, 1, group.members, tracker, "route")
+    fs.log.assembly_time_s = 5.0
+    rs = Reslotting(InducedRoutes(params, group.members, {}), LayeredJoin(30.0, True), list(group.changes))
+    states = {
+        m: UAVState(pos_enu_m=np.array(p, float), course_rad=0.0, groundspeed_mps=40.0, airspeed_mps=40.0)
+        for m, p in ON_LINE.items()
+    }
+    rs.relayout(fs, states)
+    return fs, rs, states
+
+
+def _tracker(along_m: float, in_turn: bool = False):
+    """A route-tracker stand-in: east 2000 m, then north (a 90 deg left corner), 30 deg turn bank."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        waypoints=np.array([[0.0, 0.0, 1000.0], [2000.0, 0.0, 1000.0], [2000.0, 2000.0, 1000.0]]),
+        leg_index=0,
+        loop=False,
+        speeds=np.array([40.0, 40.0]),
+        autopilot=SimpleNamespace(gains=SimpleNamespace(turn_bank_rad=math.radians(30.0))),
+        in_turn=in_turn,
+        along_track_m=along_m,
+    )
+
+
+# The corner's fillet: R = 40^2 / (g tan 30 deg) = 282.5 m, entered R tan 45 deg = 282.5 m
+# before it, so at 40 m/s the turn begins (2000 - 282.5 - along) / 40 s ahead.
+TURN_IN_20_S = 2000.0 - 282.5 - 800.0
+TURN_IN_40_S = 2000.0 - 282.5 - 1600.0
+
+
+@pytest.mark.parametrize(
+    "moving_air, along_m, in_turn, deferred",
+    [
+        (True, TURN_IN_20_S, False, True),  # a turn within 30 s: wait
+        (True, 0.0, True, True),  # in the turn: wait
+        (True, TURN_IN_40_S, False, False),  # the turn is further: change now
+        (False, TURN_IN_20_S, False, False),  # still air: as scheduled, whatever the turn
+        (False, 0.0, True, False),
+    ],
+)
+def test_moving_air_shape_change_waits_for_the_leaders_turn(moving_air, along_m, in_turn, deferred):
+    fs, rs, states = _turning_parts(moving_air, _tracker(along_m, in_turn))
+    rs.scheduled_changes(fs, 10.0, states)
+    assert (fs.shape.shape == "line_abreast") is deferred
+    fs.tracker = _tracker(TURN_IN_40_S)  # the turn is over (the next corner far ahead)
+    rs.scheduled_changes(fs, 12.5, states)
+    assert fs.shape.shape == "column"
+    assert fs.log.reconfigs[-1].t_start_s == (12.5 if deferred else 10.0)

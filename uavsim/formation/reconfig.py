@@ -20,7 +20,15 @@ from uavsim.core.state import UAVState
 from uavsim.formation.geometry import FormationError, slot_error_components
 from uavsim.formation.group import FormationState, Reconfig
 from uavsim.formation.parts import Joiner, WingmanGuide
+from uavsim.formation.preview import turn_rate_preview
 from uavsim.formation.shapes import choose_leader, layout
+
+
+#: A scheduled shape change in moving air waits for a leader's turn that begins within this
+#: time [s] (about the moves' descent or climb to their layers), sampled every
+#: ``TURN_CLEAR_STEP_S`` [s].
+TURN_CLEAR_S = 30.0
+TURN_CLEAR_STEP_S = 2.5
 
 
 class Reslotting:
@@ -70,12 +78,41 @@ class Reslotting:
         fs.log.reconfigs.append(self.active)
 
     def scheduled_changes(self, fs: FormationState, t_s: float, states: Mapping[int, UAVState]) -> None:
-        """Apply every scheduled shape change that is due at ``t_s`` [s]."""
+        """Apply every scheduled shape change that is due at ``t_s`` [s].
+
+        In moving air, a formed group's change that falls due while the leader flies a
+        fillet turn, or within ``TURN_CLEAR_S`` before one, starts when the turn ends: the
+        re-slot layers test the members' moves as straight segments in the formation frame,
+        which a turning leader rotates under them (formation_demo, wind from 340 deg: the
+        change at 850 s met the turn there, and two members given one layer closed to 28.8 m).
+        """
+        if self._pending and t_s >= self._pending[0].t_s and self._defer(fs, states):
+            return
         while self._pending and t_s >= self._pending[0].t_s:
             ch = self._pending.pop(0)
             fs.shape = ch.shape
             self.start(fs, t_s, "shape_change", f"-> {ch.shape.shape}")
             self.relayout(fs, states)
+
+    @staticmethod
+    def _defer(fs: FormationState, states: Mapping[int, UAVState]) -> bool:
+        """True while a due shape change waits for the leader's turn: one flown now or one
+        that begins within :data:`TURN_CLEAR_S` (the moves' first part, reaching their
+        layers, would fall in it)."""
+        if not (fs.params.ground_speed_tau_s > 0.0 and fs.log.assembly_time_s is not None):
+            return False
+        lead = states.get(fs.leader)
+        if lead is None:
+            return False
+        if getattr(fs.tracker, "in_turn", False):
+            return True
+        for k in range(int(TURN_CLEAR_S / TURN_CLEAR_STEP_S) + 1):
+            omega = turn_rate_preview(fs.tracker, lead, k * TURN_CLEAR_STEP_S)
+            if omega is None:
+                return False  # not a route tracker: no turns known
+            if omega != 0.0:
+                return True
+        return False
 
     def set_slot_heights(
         self, fs: FormationState, t_s: float, d_h_m: Mapping[int, float], detail: str
