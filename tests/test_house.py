@@ -122,6 +122,15 @@ def test_help_imports_no_heavy_package():
     assert r.stdout.strip() == "[]", r.stdout
 
 
+@pytest.mark.parametrize("module", ["uavsim", "uavsim.cli"])
+def test_python_dash_m_is_the_console_script(module):
+    r = subprocess.run(
+        [sys.executable, "-m", module, "--help"], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("usage: uavsim"), r.stdout[:200]
+
+
 def test_tune_option_defaults_match_the_design_module():
     from uavsim.cli import tune as cli_tune
     from uavsim.tuning.design import DEFAULT_GUIDANCE_DT_S, Targets
