@@ -17,8 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             "Run SCENARIO --runs N times with seeds spawned from --seed (numpy SeedSequence: case i "
             "has the same seed whatever the worker count), on a local process pool, a Dask "
             "LocalCluster (--dask-local) or a Dask scheduler (--scheduler). Each case's result is "
-            "appended to DIR/batch.csv as it finishes; --resume runs only the missing cases. A "
-            "sweep file multiplies the cases by its grid points. Exit 0 when every case ran, 1 when "
+            "appended to DIR/batch.csv as it finishes; --resume runs only the missing cases (from "
+            "any path, on any machine, as long as the scenario file's text is the one the batch "
+            "began with). A sweep file multiplies the cases by its grid points. Exit 0 when every case ran, 1 when "
             "some failed (see the error column), 2 on bad input."
         ),
     )
