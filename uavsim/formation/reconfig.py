@@ -23,7 +23,6 @@ from uavsim.formation.parts import Joiner, WingmanGuide
 from uavsim.formation.preview import turn_rate_preview
 from uavsim.formation.shapes import choose_leader, layout
 
-
 #: A scheduled shape change in moving air waits for a leader's turn that begins within this
 #: time [s] (about the moves' descent or climb to their layers), sampled every
 #: ``TURN_CLEAR_STEP_S`` [s].
