@@ -22,6 +22,7 @@ from decision.errors import DecisionError
 from uavsim.core.state import UAVState
 from uavsim.mission.interfaces import Candidate, RoutePlanner
 from uavsim.mission.state import GroupState, MissionContext, TargetState
+from uavsim.mission.stations import push_out_m
 
 JamFn = Callable[[], "dict[str, float] | None"]
 
@@ -210,17 +211,9 @@ class SatisficingAllocator:
         ip_mean = np.mean([g.ip for g in ctx.groups.values()], axis=0)
         base = math.atan2(ip_mean[1] - rp[1], ip_mean[0] - rp[0])
         ang = base + math.radians(12.0) * ((slot + 1) // 2) * (1 if slot % 2 else -1)
-        d = ctx.spec.jammer_standoff_m
-        for _ in range(50):
-            c = rp[:2] + d * np.array([math.cos(ang), math.sin(ang)])
-            clear = all(
-                np.hypot(*(c - np.asarray(w.pos_enu_m, float)[:2]))
-                > w.r_max_m + ctx.spec.jammer_orbit_radius_m + 500.0
-                for w in ctx.field.weapons
-            )
-            if clear:
-                break
-            d += 500.0
+        c = push_out_m(
+            rp[:2], ang, ctx.spec.jammer_standoff_m, ctx.field.weapons, ctx.spec.jammer_orbit_radius_m
+        )
         return np.array([c[0], c[1], ctx.strike_alt()])
 
     def _record_flown(self, moved: dict[int, str], group: str) -> None:

@@ -170,7 +170,9 @@ class MissionController(ControllerBase):
             lambda u, why: self.tasking.lose(u, why, ctx.t_s),
             link=self.link,
         )
-        self.world_events = WorldEvents(ctx, self.planner, self.arrival, self.engagement, self.tasking.lose)
+        self.world_events = WorldEvents(
+            ctx, self.planner, self.arrival, self.engagement, self.tasking.lose, self.tasking.clear_stations
+        )
         self.operator = OperatorCommands(ctx, self.tasking)
         self.group_flight.build()
         # Stack levels over the targets in the order of the strikers' layers, so that two

@@ -31,6 +31,9 @@ class WorldEvents:
     engagement : MissionEngagement
     lose : callable
         ``lose(uid, cause, t_s)``: a scripted loss.
+    clear_stations : callable
+        ``clear_stations(what)``: after a pop-up weapon site, moves the jamming stations its
+        envelope reaches (:meth:`~uavsim.mission.tasking.Tasking.clear_stations`).
     """
 
     def __init__(
@@ -40,6 +43,7 @@ class WorldEvents:
         arrival: ArrivalCoordinator,
         engagement: MissionEngagement,
         lose: Callable[[int, str, float], None],
+        clear_stations: Callable[[str], None] = lambda what: None,
     ):
         self.ctx, self.planner, self.arrival, self.engagement, self.lose = (
             ctx,
@@ -48,6 +52,8 @@ class WorldEvents:
             engagement,
             lose,
         )
+        #: ``clear_stations(what)``: moves the jamming stations a pop-up weapon site reaches.
+        self.clear_stations = clear_stations
         self._pending = list(ctx.spec.events)
         #: Called after the threat picture changes; the runner re-logs the world.
         self.on_world_change: Callable[[], None] = lambda: None
@@ -112,6 +118,8 @@ class WorldEvents:
                     task.tracker.set_route(wps, speed)
                     task.tracker.speed_override_mps = keep
                     ctx.on_route(u, wps)
+        if weapons:
+            self.clear_stations(what)
         for tid, tgt in ctx.targets.items():  # new routes, new arrival sets
             if tgt.t_a is not None and tgt.destroyed_t is None:
                 self.arrival.coordinate(tid)
