@@ -47,6 +47,7 @@ EVENT_STYLE: dict[str, tuple[str, str]] = {
     "popup_threat": ("^", "magenta"),
     "split": ("D", "tab:cyan"),
     "on_station": ("s", "tab:blue"),
+    "station_moved": ("$M$", "tab:blue"),
     "egress": ("<", "tab:brown"),
     "returned": ("h", "tab:green"),
     "dropout": ("8", "tab:pink"),
