@@ -40,7 +40,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from uavsim.batch.campaign import ResultLog, case_metrics, run_batch  # noqa: E402
+from uavsim.batch.campaign import BatchError, ResultLog, case_metrics, run_batch  # noqa: E402
 from uavsim.core.scenario import load_scenario  # noqa: E402
 
 ALLOCATORS = ("satisficing", "greedy", "nearest")
@@ -174,16 +174,19 @@ def main() -> None:
         if a.table:
             rows = list(ResultLog(out / "batch.csv").read().values())
         else:
-            res = run_batch(
-                path,
-                runs=a.runs,
-                seed=load_scenario(path).seed,
-                workers=a.workers,
-                sweep=SWEEP,
-                out_dir=out,
-                resume=a.resume,
-                progress=True,
-            )
+            try:
+                res = run_batch(
+                    path,
+                    runs=a.runs,
+                    seed=load_scenario(path).seed,
+                    workers=a.workers,
+                    sweep=SWEEP,
+                    out_dir=out,
+                    resume=a.resume,
+                    progress=True,
+                )
+            except BatchError as exc:
+                sys.exit(f"bench_baselines: {exc}")
             rows = res.rows
         for line in table_rows(scen, rows):
             print(line, flush=True)
