@@ -80,3 +80,20 @@ def test_a_jammer_still_in_formation_gets_the_new_station_at_the_split_only():
     tasking.clear_stations("weapon site W9")
     assert ctx.tasks[1].station == pytest.approx([19000.0, 0.0, 2500.0])
     assert ctx.tasks[1].phase == "formation" and not routes
+
+
+def test_a_jammer_moved_off_its_station_jams_on_the_way_one_on_ingress_does_not():
+    from test_mission_engagement import RecordingModel
+
+    from uavsim.mission.combat import MissionEngagement
+
+    ctx, _, _, tasking = _jammers()
+    ctx.tasks[2].phase = "ingress"  # on its way to its first station: not jamming yet
+    ctx.tasks[2].station = np.array([15000.0, -1000.0, 2500.0])  # reached by W9 too
+    ctx.field = ctx.field.with_added(weapons=[W])
+    tasking.clear_stations("weapon site W9")
+    assert ctx.tasks[1].phase == ctx.tasks[2].phase == "ingress"
+    assert ctx.tasks[1].relocating and not ctx.tasks[2].relocating
+    model = RecordingModel()
+    MissionEngagement(ctx, model).step(1.0, {u: ctx.member(u).state for u in (1, 2)})
+    assert model.steps[-1][1].jamming_on and not model.steps[-1][2].jamming_on

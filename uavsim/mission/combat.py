@@ -97,7 +97,9 @@ class MissionEngagement:
                 task.cls,
                 ctx.spec.rcs_m2,
                 jammer=self.jammer if task.cls == "A" else None,
-                jamming_on=jam_on and task.cls == "A" and task.phase == "station",
+                jamming_on=jam_on
+                and task.cls == "A"
+                and (task.phase == "station" or (task.phase == "ingress" and task.relocating)),
                 target_id=task.target if (task.role == "striker" and task.phase == "ingress") else None,
                 munitions=0 if task.released or (task.cls == "B" and task.munitions <= 0) else 1,
             )

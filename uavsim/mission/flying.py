@@ -233,6 +233,7 @@ class TaskFlight:
             assert task.station is not None
             if np.hypot(*(st.pos_enu_m[:2] - task.station[:2])) < spec.jammer_orbit_radius_m + 300.0:
                 task.phase = "station"
+                task.relocating = False
                 ctx.log("on_station", f"UAV {task.uid} on station jamming {task.radar}", task.uid)
                 return self.fly(task, m, st, t_s, dt_s)
         elif task.phase == "egress":

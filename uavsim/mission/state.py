@@ -65,6 +65,7 @@ class Task:
     munitions: int = 1  # weapons left (a striker releases one per pass)
     wave: int = 0  # which attack wave on its target it flies (0: the first strike)
     coordination: int = 0  # which arrival coordination of its target it flies (TargetState.coordinations)
+    relocating: bool = False  # a jammer flying from its station to a moved one: it jams on the way
 
 
 @dataclass

@@ -220,9 +220,10 @@ class Tasking:
     def clear_stations(self, what: str) -> None:
         """After a pop-up weapon site ``what``: move every jamming station its envelope now
         reaches out along its radar's bearing (:func:`~uavsim.mission.stations.cleared_station_m`),
-        and send the jammers already on their way or on station to the new one. A station
-        chosen before the site was known could leave its jammer orbiting inside the envelope,
-        shot at as soon as the jamming that hides it stops."""
+        and send the jammers already on their way or on station to the new one (one that was on
+        station jams on the way: ``Task.relocating``). A station chosen before the site was
+        known could leave its jammer orbiting inside the envelope, shot at as soon as the
+        jamming that hides it stops."""
         ctx = self.ctx
         orbit = ctx.spec.jammer_orbit_radius_m
         for u, task in sorted(ctx.tasks.items()):
@@ -245,10 +246,14 @@ class Tasking:
                 {"radar": task.radar, "moved_m": round(moved, 1)},
             )
             if task.phase != "formation":  # in formation: the split sends it to the new one
+                jamming = task.phase == "station" or task.relocating
                 m = ctx.member(u)
                 self.remote.send(
                     task, m, m.state, task.station, f"to jamming station of {task.radar}", "ingress"
                 )
+                # one on station keeps jamming on its way: the jamming is what hides it, inside
+                # the envelope, from the weapon site's radar picture
+                task.relocating = jamming
 
     # ------------------------------------------------------------------ re-allocation
     def strikers_free(self) -> list[Candidate]:
