@@ -15,7 +15,7 @@ from decision.threats import Radar, ThreatField, WeaponSite
 from uavsim.mission.allocator import SatisficingAllocator
 from uavsim.mission.flying import TaskFlight
 from uavsim.mission.planner import MissionPlanner
-from uavsim.mission.stations import cleared_station_m, push_out_m, station_is_clear
+from uavsim.mission.stations import clear_stations, cleared_station_m, push_out_m, station_is_clear
 from uavsim.mission.tasking import Tasking
 
 W = WeaponSite((15000.0, 2000.0, 0.0), 300.0, 3000.0, 5000.0, 0.2, id="W9")
@@ -62,14 +62,14 @@ def _jammers():
 def test_pop_up_site_moves_the_stations_it_reaches_and_resends_their_jammers():
     ctx, log, routes, tasking = _jammers()
     ctx.field = ctx.field.with_added(weapons=[W])
-    tasking.clear_stations("weapon site W9")
+    clear_stations(ctx, tasking.remote, "weapon site W9")
     t1, t2 = ctx.tasks[1], ctx.tasks[2]
     assert t1.station == pytest.approx([19000.0, 0.0, 2500.0])  # out along R9's bearing, same height
     assert t1.phase == "ingress" and [u for u, _ in routes] == [1]  # on its way to the new one
     assert t2.station == pytest.approx([-15000.0, 0.0, 2500.0]) and t2.phase == "station"
     moved = [e for e in log if e[1] == "station_moved"]
     assert len(moved) == 1 and "UAV 1" in moved[0][2] and "4000 m" in moved[0][2]
-    tasking.clear_stations("weapon site W9")  # clear now: nothing more moves
+    clear_stations(ctx, tasking.remote, "weapon site W9")  # clear now: nothing more moves
     assert kinds(log).count("station_moved") == 1
 
 
@@ -77,7 +77,7 @@ def test_a_jammer_still_in_formation_gets_the_new_station_at_the_split_only():
     ctx, log, routes, tasking = _jammers()
     ctx.tasks[1].phase = "formation"
     ctx.field = ctx.field.with_added(weapons=[W])
-    tasking.clear_stations("weapon site W9")
+    clear_stations(ctx, tasking.remote, "weapon site W9")
     assert ctx.tasks[1].station == pytest.approx([19000.0, 0.0, 2500.0])
     assert ctx.tasks[1].phase == "formation" and not routes
 
@@ -91,7 +91,7 @@ def test_a_jammer_moved_off_its_station_jams_on_the_way_one_on_ingress_does_not(
     ctx.tasks[2].phase = "ingress"  # on its way to its first station: not jamming yet
     ctx.tasks[2].station = np.array([15000.0, -1000.0, 2500.0])  # reached by W9 too
     ctx.field = ctx.field.with_added(weapons=[W])
-    tasking.clear_stations("weapon site W9")
+    clear_stations(ctx, tasking.remote, "weapon site W9")
     assert ctx.tasks[1].phase == ctx.tasks[2].phase == "ingress"
     assert ctx.tasks[1].relocating and not ctx.tasks[2].relocating
     model = RecordingModel()

@@ -95,7 +95,7 @@ class SatisficingAllocator:
             for t in tlist
         ]
         est = alloc.planner_estimator(
-            ctx.field,
+            ctx.planning_field(),
             self.planner.limits(ctx.member(cands[0][0])),
             self.planner.config(),
             self._pk,
@@ -180,7 +180,10 @@ class SatisficingAllocator:
             for u, p, h in cands
         ]
         est = alloc.planner_estimator(
-            ctx.field, self.planner.limits(ctx.member(cands[0][0])), self.planner.config(), lambda u, t: 1.0
+            ctx.planning_field(),
+            self.planner.limits(ctx.member(cands[0][0])),
+            self.planner.config(),
+            lambda u, t: 1.0,
         )
         solved = self._solve(uavs, radars, est, ctx.spec.jammer_boldness, f"jammers: {reason}")
         if solved is None:

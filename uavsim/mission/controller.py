@@ -77,6 +77,7 @@ from uavsim.mission.state import (
     Task,
     mission_inputs,
 )
+from uavsim.mission.stations import clear_stations
 from uavsim.mission.tasking import Tasking
 
 __all__ = [
@@ -171,7 +172,12 @@ class MissionController(ControllerBase):
             link=self.link,
         )
         self.world_events = WorldEvents(
-            ctx, self.planner, self.arrival, self.engagement, self.tasking.lose, self.tasking.clear_stations
+            ctx,
+            self.planner,
+            self.arrival,
+            self.engagement,
+            self.tasking.lose,
+            lambda what: clear_stations(ctx, self.tasking.remote, what),
         )
         self.operator = OperatorCommands(ctx, self.tasking)
         self.group_flight.build()

@@ -33,7 +33,7 @@ class WorldEvents:
         ``lose(uid, cause, t_s)``: a scripted loss.
     clear_stations : callable
         ``clear_stations(what)``: after a pop-up weapon site, moves the jamming stations its
-        envelope reaches (:meth:`~uavsim.mission.tasking.Tasking.clear_stations`).
+        envelope reaches (:func:`~uavsim.mission.stations.clear_stations`).
     """
 
     def __init__(

@@ -163,7 +163,7 @@ class MissionPlanner:
         goal_[2] = min(max(goal_[2], p.z_min_m), p.z_max_m)
         try:
             r = plan_route(
-                self.ctx.field,
+                self.ctx.planning_field(),
                 start_,
                 heading,
                 goal_,
@@ -189,7 +189,7 @@ class MissionPlanner:
         st = m.state
         goal: Any = tracker.waypoints[-1]
         pos: Any = st.pos_enu_m
-        field = self.ctx.field
+        field = self.ctx.planning_field()
         limits = self.limits(m, self._course(pos, goal))
         try:
             jam = self.jam_factors()

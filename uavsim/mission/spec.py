@@ -40,6 +40,7 @@ Schema (ENU metres about the scenario origin, seconds, m/s, degrees where named)
     z_min_m = 300.0
     z_max_m = 4000.0
     w_threat = 5.0
+    weapon_buffer_m = 0.0        # plan as if weapon sites reached this much farther (0: r_max)
 
     [[mission.groups]]           # one per formation group
     group = "blue1"
@@ -99,6 +100,7 @@ class PlannerSpec:
     z_min_m: float = 300.0
     z_max_m: float = 4000.0
     w_threat: float = 5.0
+    weapon_buffer_m: float = 0.0  # routes planned with r_max + this [m] (0: the true envelopes)
 
 
 @dataclass(frozen=True)
@@ -212,6 +214,7 @@ def parse_mission(sc: Scenario) -> MissionSpec:
         z_min_m=p.z_min_m,
         z_max_m=p.z_max_m,
         w_threat=p.w_threat,
+        weapon_buffer_m=p.weapon_buffer_m,
     )
     groups = tuple(
         GroupMission(

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -206,6 +206,20 @@ class MissionContext:
         }
         self.losses: list[dict[str, Any]] = []
         self.striker_rank: dict[int, int] = {}
+        self._planning: tuple[ThreatField, ThreatField] | None = None
+
+    def planning_field(self) -> ThreatField:
+        """The threat field routes and pair costs are planned on: :attr:`field` itself, or with
+        ``spec.planner.weapon_buffer_m`` > 0 a copy whose weapon sites reach that much farther
+        (r_max + buffer [m]), so a cheapest route keeps off the true envelope's edge. The
+        engagement always uses :attr:`field`."""
+        buffer = self.spec.planner.weapon_buffer_m
+        if buffer <= 0.0 or not self.field.weapons:
+            return self.field
+        if self._planning is None or self._planning[0] is not self.field:
+            weapons = tuple(replace(w, r_max_m=w.r_max_m + buffer) for w in self.field.weapons)
+            self._planning = (self.field, replace(self.field, weapons=weapons))
+        return self._planning[1]
 
     def log(self, kind: str, text: str, uav_id: int | None = None, data: dict | None = None) -> None:
         """Log an event at the current sim time."""

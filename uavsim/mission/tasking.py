@@ -23,7 +23,6 @@ from uavsim.mission.flying import TaskFlight
 from uavsim.mission.interfaces import Allocator, ArrivalCoordinator, Candidate
 from uavsim.mission.planner import flight_time_s
 from uavsim.mission.state import GroupState, MissionContext, Task
-from uavsim.mission.stations import cleared_station_m
 
 
 class RemoteFlight(Protocol):
@@ -216,44 +215,6 @@ class Tasking:
         ctx.log("reallocation", f"UAV {u} takes over jamming {task.radar} from UAV {uid}", u)
         m = ctx.member(u)
         self.remote.send(rt, m, m.state, rt.station, f"to jamming station of {rt.radar}", "ingress")
-
-    def clear_stations(self, what: str) -> None:
-        """After a pop-up weapon site ``what``: move every jamming station its envelope now
-        reaches out along its radar's bearing (:func:`~uavsim.mission.stations.cleared_station_m`),
-        and send the jammers already on their way or on station to the new one (one that was on
-        station jams on the way: ``Task.relocating``). A station chosen before the site was
-        known could leave its jammer orbiting inside the envelope, shot at as soon as the
-        jamming that hides it stops."""
-        ctx = self.ctx
-        orbit = ctx.spec.jammer_orbit_radius_m
-        for u, task in sorted(ctx.tasks.items()):
-            if task.role != "jammer" or task.station is None or not task.radar or not ctx.alive(u):
-                continue
-            if task.phase not in ("formation", "ingress", "station"):
-                continue
-            radar = ctx.field.radars[ctx.field.radar_ids.index(task.radar)]
-            new = cleared_station_m(
-                np.asarray(radar.pos_enu_m, float), task.station, ctx.field.weapons, orbit
-            )
-            if new is None:
-                continue
-            moved = float(np.hypot(*(new - task.station[:2])))
-            task.station = np.array([new[0], new[1], task.station[2]])
-            ctx.log(
-                "station_moved",
-                f"UAV {u}: jamming station of {task.radar} moved {moved:.0f} m out, clear of {what}",
-                u,
-                {"radar": task.radar, "moved_m": round(moved, 1)},
-            )
-            if task.phase != "formation":  # in formation: the split sends it to the new one
-                jamming = task.phase == "station" or task.relocating
-                m = ctx.member(u)
-                self.remote.send(
-                    task, m, m.state, task.station, f"to jamming station of {task.radar}", "ingress"
-                )
-                # one on station keeps jamming on its way: the jamming is what hides it, inside
-                # the envelope, from the weapon site's radar picture
-                task.relocating = jamming
 
     # ------------------------------------------------------------------ re-allocation
     def strikers_free(self) -> list[Candidate]:

@@ -61,6 +61,17 @@ class PlannerSection:
     w_threat: float = field(
         default=5.0, metadata={"min": 0.0, "max": 1e4, "doc": "Weight of threat exposure against distance."}
     )
+    weapon_buffer_m: float = field(
+        default=0.0,
+        metadata={
+            "unit": "m",
+            "min": 0.0,
+            "max": 20_000.0,
+            "doc": "Routes are planned as if every weapon site reached this much farther (r_max + "
+            "buffer; the engagement keeps the true r_max). 0: the true envelopes, whose cost falls "
+            "to zero at r_max, so a cheapest route may ride the edge.",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.leg_m < self.min_leg_m:
