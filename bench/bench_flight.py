@@ -74,6 +74,16 @@ def scenario_raw(sim_s: float, per_type: int = N_PER_TYPE) -> dict:
     }
 
 
+def trimmed_airframes(sc) -> list[Airframe]:
+    """One airframe per aircraft of ``sc``, trimmed where the scenario starts it."""
+    out = []
+    for spec in sc.aircraft:
+        af = Airframe(spec.type, sc.origin, dt_s=sc.dt_s)
+        af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
+        out.append(af)
+    return out
+
+
 def bare(sc, sim_s: float) -> float:
     """JSBSim steps/s (wall clock) for the scenario's aircraft with fixed controls (no guidance)."""
     return bare_rates(sc, sim_s)[0]
@@ -82,9 +92,7 @@ def bare(sc, sim_s: float) -> float:
 def bare_rates(sc, sim_s: float) -> tuple[float, float]:
     """JSBSim steps per wall-clock second and per CPU second, fixed controls (no guidance)."""
     afs = []
-    for spec in sc.aircraft:
-        af = Airframe(spec.type, sc.origin, dt_s=sc.dt_s)
-        af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
+    for af in trimmed_airframes(sc):
         af.set_commands(Commands(1.0, 0.0, af.trim_throttle))
         afs.append(af._fdm)  # the bare FDM: what JSBSim alone costs
     n_block = sc.steps_per_guidance
@@ -116,11 +124,10 @@ def io_floor(sc, sim_s: float, n_reads: int) -> float:
     ``t_step / (t_step + t_io)``: the ratio b/a a fleet loop that did nothing but this I/O
     would reach.
     """
-    afs = []
-    for spec in sc.aircraft:
-        af = Airframe(spec.type, sc.origin, dt_s=sc.dt_s)
-        af.trim(spec.position_enu_m, spec.heading_rad, spec.speed_mps)
-        afs.append((af._fdm.run, af._cmd_setters, af._state_getters[:n_reads], af.trim_throttle))
+    afs = [
+        (af._fdm.run, af._cmd_setters, af._state_getters[:n_reads], af.trim_throttle)
+        for af in trimmed_airframes(sc)
+    ]
     n_block = sc.steps_per_guidance
     n_ticks = int(round(sim_s * sc.guidance_hz))
     clock = time.perf_counter

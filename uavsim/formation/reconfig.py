@@ -30,6 +30,12 @@ TURN_CLEAR_S = 30.0
 TURN_CLEAR_STEP_S = 2.5
 
 
+def _formed_in_moving_air(fs: FormationState) -> bool:
+    """The group has assembled and flies the moving-air guidance (the layered re-slots and
+    the wait for the leader's turn are theirs; still air never uses them)."""
+    return fs.params.ground_speed_tau_s > 0.0 and fs.log.assembly_time_s is not None
+
+
 class Reslotting:
     """The :class:`~uavsim.formation.parts.Reconfigurer` of a group.
 
@@ -60,8 +66,8 @@ class Reslotting:
         fs.slots.clear()
         fs.slots.update(new)
         self._joiner.on_relayout(fs, states)
-        if fs.params.ground_speed_tau_s > 0.0 and fs.log.assembly_time_s is not None:
-            # Moving air, a formed group: height layers only for the moves that cross
+        if _formed_in_moving_air(fs):
+            # Height layers only for the moves that cross
             starts = {}
             for m in fs.alive:
                 # where m is from the leader: ahead and to the left -> D_w (right), D_f (back)
@@ -98,7 +104,7 @@ class Reslotting:
         """True while a due shape change waits for the leader's turn: one flown now or one
         that begins within :data:`TURN_CLEAR_S` (the moves' first part, reaching their
         layers, would fall in it)."""
-        if not (fs.params.ground_speed_tau_s > 0.0 and fs.log.assembly_time_s is not None):
+        if not _formed_in_moving_air(fs):
             return False
         lead = states.get(fs.leader)
         if lead is None:

@@ -43,7 +43,7 @@ class WorldEvents:
         arrival: ArrivalCoordinator,
         engagement: MissionEngagement,
         lose: Callable[[int, str, float], None],
-        clear_stations: Callable[[str], None] = lambda what: None,
+        clear_stations: Callable[[str], None],
     ):
         self.ctx, self.planner, self.arrival, self.engagement, self.lose = (
             ctx,
