@@ -100,3 +100,31 @@ def test_spec_keys_validated_and_default_parts_are_the_papers(tmp_path):
         with pytest.raises(ScenarioError, match=msg) as e:
             parse_mission(parse_scenario(bad, tmp_path / "b.toml"))
         assert "\n" not in str(e.value)
+
+
+def test_no_coordination_numbers_each_strike_so_a_spare_is_not_a_late_arrival():
+    """Without a number every striker of a target fell in one group, and a spare sent
+    after a miss counted 351 s after the first release as the first strike's spread."""
+    from uavsim.mission.report import coordinated_spread
+
+    ctx, _ = _ctx(
+        [[0.0, 0.0, 2000.0], [0.0, 500.0, 2000.0]], [("T1", [4000.0, 0.0, 0.0], 1.0)], NearestAllocator
+    )
+    for u in (1, 2):
+        task = ctx.tasks[u]
+        task.role, task.target, task.phase = "striker", "T1", "hold"
+        task.tracker = RouteTracker(
+            ctx.member(u).autopilot, np.array([[0, 0, 2000.0], [4000.0, 0, 2000.0]]), 30.0
+        )
+    tgt = ctx.targets["T1"]
+    tgt.assigned.append(1)
+    nc = NoCoordination(ctx, lambda u, w: None)
+    nc.coordinate("T1")
+    assert ctx.tasks[1].coordination == 1
+    tgt.arrivals[1], tgt.arrival_coordination[1] = 1302.1, 1  # it flew, released and missed
+    ctx.tasks[1].released = True
+    tgt.assigned.append(2)  # the spare
+    nc.coordinate("T1")
+    assert ctx.tasks[2].coordination == 2 and ctx.tasks[1].coordination == 1
+    tgt.arrivals[2], tgt.arrival_coordination[2] = 1653.55, 2
+    assert coordinated_spread(tgt.arrivals, tgt.arrival_coordination) is None

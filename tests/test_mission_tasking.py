@@ -317,3 +317,86 @@ def test_a_re_attack_arrival_keeps_the_first_strikes_coordination():
     assert tgt.wave_arrivals == {1: {1: 300.0}}
     assert tgt.arrivals == {1: 100.0} and tgt.arrival_coordination == {1: 1}
     assert [e for e in log if e[1] == "arrival"][-1][3] == 1  # logged for UAV 1
+
+
+def _pair_on_t1(offsets_m):
+    """Two strikers of one demand-2 target T1 at (5000, 0), each ``offsets_m[k]`` outside
+    its release circle (negative: inside), flying the same coordination."""
+    spec = mini_spec(
+        threats=ThreatField(),
+        targets=(
+            TargetSpec("T1", np.array([5000.0, 0.0, 0.0]), 3.0, 2),
+            TargetSpec("T2", np.array([9000.0, 4000.0, 0.0]), 0.5, 1),  # where a freed one goes
+        ),
+    )
+    members = [FakeMember(1, [0.0, 0.0, 2000.0]), FakeMember(2, [0.0, 300.0, 2000.0])]
+    ctx, log, _ = make_ctx(members, {1: "B", 2: "B"}, spec)
+    planner = MissionPlanner(ctx, lambda: None)
+    flight = TaskFlight(ctx, planner)
+    tasking = Tasking(ctx, SatisficingAllocator(ctx, planner, lambda: None), RecordingArrival(), flight)
+    _split_all(ctx, tasking)
+    r = ctx.spec.release_range_m
+    for u, off in zip((1, 2), offsets_m):
+        task, m = ctx.tasks[u], ctx.member(u)
+        assert task.target == "T1"
+        task.phase, task.coordination = "ingress", 1
+        m.state.pos_enu_m = np.array([5000.0 - (r + off), 0.0, 2000.0])
+    return ctx, log, tasking
+
+
+def _strike_hits(ctx, tasking, t_s):
+    """UAV 1 releases and destroys T1 in this engagement step (before anyone flies it)."""
+    from uavsim.mission.engagement import EngagementEvent
+
+    ctx.t_s = t_s
+    tasking.on_engagement(
+        t_s,
+        [
+            EngagementEvent(t_s, "weapon_released", 1, "UAV 1 releases", target_id="T1"),
+            EngagementEvent(t_s, "target_destroyed", 1, "T1 destroyed", target_id="T1"),
+        ],
+    )
+
+
+def _fly_both(ctx, tasking, t_s):
+    for u in (1, 2):
+        tasking.flight.fly(ctx.tasks[u], ctx.member(u), ctx.member(u).state, t_s, 0.05)
+
+
+def test_a_wingman_at_the_circle_when_the_first_release_hits_still_arrives():
+    """The engagement resolves a strike before the strikers fly the tick: the wingman that
+    reached the circle in the same step was re-tasked unseen, and a coordinated pair whose
+    first release hit reported no spread (paper scenario 2's T1 on every seed)."""
+    from uavsim.mission.report import coordinated_spread
+
+    ctx, log, tasking = _pair_on_t1([-1.0, -0.5])
+    _strike_hits(ctx, tasking, 1241.6)
+    assert ctx.tasks[2].target != "T1"  # freed and re-tasked by the destruction
+    _fly_both(ctx, tasking, 1241.6)
+    tgt = ctx.targets["T1"]
+    assert tgt.arrivals == {1: 1241.6, 2: 1241.6}
+    assert tgt.arrival_coordination == {1: 1, 2: 1}
+    assert coordinated_spread(tgt.arrivals, tgt.arrival_coordination) == 0.0
+
+
+def test_a_freed_wingman_arrives_if_it_crosses_soon_and_not_after_the_window():
+    from uavsim.mission.flying import FREED_ARRIVAL_WINDOW_S
+
+    ctx, _, tasking = _pair_on_t1([-1.0, 30.0])  # the wingman 1 s behind at 30 m/s
+    _strike_hits(ctx, tasking, 100.0)
+    _fly_both(ctx, tasking, 100.0)
+    assert ctx.targets["T1"].arrivals == {1: 100.0}  # not there yet
+    m2 = ctx.member(2)
+    m2.state.pos_enu_m = m2.state.pos_enu_m + np.array([30.5, 0.0, 0.0])
+    _fly_both(ctx, tasking, 101.0)
+    assert ctx.targets["T1"].arrivals == {1: 100.0, 2: 101.0}
+    assert ctx.tasks[2].freed_from is None  # looked for once
+
+    ctx, _, tasking = _pair_on_t1([-1.0, 30.0])
+    _strike_hits(ctx, tasking, 100.0)
+    _fly_both(ctx, tasking, 100.0)
+    m2 = ctx.member(2)
+    m2.state.pos_enu_m = m2.state.pos_enu_m + np.array([30.5, 0.0, 0.0])
+    _fly_both(ctx, tasking, 100.0 + FREED_ARRIVAL_WINDOW_S + 0.05)  # too late: it has turned away
+    assert ctx.targets["T1"].arrivals == {1: 100.0}
+    assert ctx.tasks[2].freed_from is None

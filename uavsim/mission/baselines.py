@@ -79,9 +79,13 @@ class NoCoordination:
         strikers = [u for u in tgt.assigned if ctx.alive(u) and not ctx.tasks[u].released]
         if not strikers or any(ctx.tasks[u].phase == "formation" for u in strikers):
             return
+        # numbered as the ETA coordinator numbers its coordinations, so that a spare sent
+        # after a miss is a second strike in the summary, not a late arrival of the first
+        tgt.coordinations += 1
         for u in strikers:
             task = ctx.tasks[u]
             assert task.tracker is not None
+            task.coordination = tgt.coordinations
             task.phase, task.t_a, task.loiter_until = "ingress", None, None
             task.tracker.speed_override_mps = ctx.spec.transit_speed_mps
         ctx.log("eta", f"{tid}: no coordination; UAVs {strikers} fly at transit speed", None, {"target": tid})

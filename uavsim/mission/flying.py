@@ -19,6 +19,10 @@ from uavsim.flight.guidance import RouteTracker
 from uavsim.mission.interfaces import ArrivalCoordinator, RoutePlanner
 from uavsim.mission.state import TARGET_STACK_M, MissionContext, Task
 
+#: How long after its target fell a freed striker's crossing of the release circle still
+#: counts as its arrival [s] (a wingman a few engagement steps behind the striker that hit).
+FREED_ARRIVAL_WINDOW_S = 5.0
+
 
 def hold_layer_until(waypoints_enu_m: np.ndarray, layer_m: float, join_m: float) -> np.ndarray:
     """A striker's route flown on its own layer until ``join_m`` before its end.
@@ -184,8 +188,49 @@ class TaskFlight:
         m = self.ctx.member(uid)
         self.go_home(self.ctx.tasks[uid], m, m.state, why)
 
+    def _note_arrival(
+        self, task: Task, tid: str, wave: int, coordination: int, t_s: float, t_a: float | None
+    ) -> None:
+        """Record ``task``'s first crossing of ``tid``'s release circle at ``t_s`` [s] (summary only)."""
+        ctx = self.ctx
+        tgt = ctx.targets[tid]
+        arrivals = tgt.arrivals if wave == 0 else tgt.wave_arrivals.setdefault(wave, {})
+        if task.uid in arrivals:
+            return
+        arrivals[task.uid] = t_s
+        if wave == 0:  # the first strike's arrivals only (re-attack waves are apart)
+            tgt.arrival_coordination[task.uid] = coordination
+        ctx.log(
+            "arrival",
+            f"UAV {task.uid} at {tid} (t_a {t_a:.1f} s)" if t_a else f"UAV {task.uid} at {tid}",
+            task.uid,
+            {"t_s": t_s, "t_a": t_a},
+        )
+
+    def _freed_arrival(self, task: Task, st: UAVState, t_s: float) -> None:
+        """A striker freed when its target fell: is it at that target's release circle anyway?
+
+        The engagement resolves a strike before the strikers fly their tick, so a wingman
+        that reached the circle in the same engagement step as the striker whose hit
+        destroyed the target was re-tasked before its arrival was seen, and a target's
+        arrival spread went unmeasured whenever the first release hit (every coordinated
+        two-striker strike in paper scenario 2). Its crossing within
+        :data:`FREED_ARRIVAL_WINDOW_S` of being freed is its arrival; later it has turned away.
+        """
+        assert task.freed_from is not None
+        tid, wave, coordination, t_freed = task.freed_from
+        if t_s - t_freed > FREED_ARRIVAL_WINDOW_S:
+            task.freed_from = None
+            return
+        d = float(np.hypot(*(st.pos_enu_m[:2] - self.ctx.targets[tid].pos[:2])))
+        if d <= self.ctx.spec.release_range_m:
+            self._note_arrival(task, tid, wave, coordination, t_s, None)
+            task.freed_from = None
+
     def fly(self, task: Task, m: Member, st: UAVState, t_s: float, dt_s: float) -> Commands:
         """This tick's commands for ``task``'s UAV (phase transitions on the way)."""
+        if task.freed_from is not None:
+            self._freed_arrival(task, st, t_s)
         ctx, spec = self.ctx, self.ctx.spec
         ap = m.autopilot
         if task.phase in ("hold", "station"):  # orbit the holding point / the jamming station
@@ -212,19 +257,8 @@ class TaskFlight:
             assert task.target is not None
             tgt = ctx.targets[task.target]
             d = float(np.hypot(*(st.pos_enu_m[:2] - tgt.pos[:2])))
-            arrivals = tgt.arrivals if task.wave == 0 else tgt.wave_arrivals.setdefault(task.wave, {})
-            if task.uid not in arrivals and d <= spec.release_range_m:
-                arrivals[task.uid] = t_s
-                if task.wave == 0:  # the first strike's arrivals only (re-attack waves are apart)
-                    tgt.arrival_coordination[task.uid] = task.coordination
-                ctx.log(
-                    "arrival",
-                    f"UAV {task.uid} at {task.target} (t_a {task.t_a:.1f} s)"
-                    if task.t_a
-                    else f"UAV {task.uid} at {task.target}",
-                    task.uid,
-                    {"t_s": t_s, "t_a": task.t_a},
-                )
+            if d <= spec.release_range_m:
+                self._note_arrival(task, task.target, task.wave, task.coordination, t_s, task.t_a)
             if task.t_a is not None and self.arrival is not None:
                 self.arrival.hold_speed(task, tr, st.pos_enu_m, t_s)
             if task.released or tgt.destroyed_t is not None:

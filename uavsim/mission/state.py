@@ -66,6 +66,9 @@ class Task:
     wave: int = 0  # which attack wave on its target it flies (0: the first strike)
     coordination: int = 0  # which arrival coordination of its target it flies (TargetState.coordinations)
     relocating: bool = False  # a jammer flying from its station to a moved one: it jams on the way
+    # (target, wave, coordination, t_s) of the strike it was freed from when that target fell:
+    # its crossing of that release circle soon after is still its arrival (report only)
+    freed_from: tuple[str, int, int, float] | None = None
 
 
 @dataclass

@@ -325,6 +325,10 @@ class Tasking:
         """A destroyed target frees strikers still flying to it: re-allocate them."""
         ctx = self.ctx
         freed = [u for u in ctx.targets[tid].assigned if ctx.alive(u) and not ctx.tasks[u].released]
+        for u in freed:  # its arrival there is still looked for, for the summary's spread
+            task = ctx.tasks[u]
+            if task.target == tid and task.phase == "ingress":
+                task.freed_from = (tid, task.wave, task.coordination, ctx.t_s)
         if freed:
             self.reallocate(f"{tid} destroyed; UAVs {freed} freed")
 
