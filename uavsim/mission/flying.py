@@ -189,14 +189,17 @@ class TaskFlight:
         self.go_home(self.ctx.tasks[uid], m, m.state, why)
 
     def _note_arrival(
-        self, task: Task, tid: str, wave: int, coordination: int, t_s: float, t_a: float | None
-    ) -> None:
-        """Record ``task``'s first crossing of ``tid``'s release circle at ``t_s`` [s] (summary only)."""
+        self, task: Task, st: UAVState, tid: str, wave: int, coordination: int, t_s: float, t_a: float | None
+    ) -> bool:
+        """Record ``task``'s first crossing of ``tid``'s release circle at ``t_s`` [s], if
+        ``st`` is inside it (summary only); whether it is inside."""
         ctx = self.ctx
         tgt = ctx.targets[tid]
+        if float(np.hypot(*(st.pos_enu_m[:2] - tgt.pos[:2]))) > ctx.spec.release_range_m:
+            return False
         arrivals = tgt.arrivals if wave == 0 else tgt.wave_arrivals.setdefault(wave, {})
         if task.uid in arrivals:
-            return
+            return True
         arrivals[task.uid] = t_s
         if wave == 0:  # the first strike's arrivals only (re-attack waves are apart)
             tgt.arrival_coordination[task.uid] = coordination
@@ -206,6 +209,7 @@ class TaskFlight:
             task.uid,
             {"t_s": t_s, "t_a": t_a},
         )
+        return True
 
     def _freed_arrival(self, task: Task, st: UAVState, t_s: float) -> None:
         """A striker freed when its target fell: is it at that target's release circle anyway?
@@ -222,9 +226,7 @@ class TaskFlight:
         if t_s - t_freed > FREED_ARRIVAL_WINDOW_S:
             task.freed_from = None
             return
-        d = float(np.hypot(*(st.pos_enu_m[:2] - self.ctx.targets[tid].pos[:2])))
-        if d <= self.ctx.spec.release_range_m:
-            self._note_arrival(task, tid, wave, coordination, t_s, None)
+        if self._note_arrival(task, st, tid, wave, coordination, t_s, None):
             task.freed_from = None
 
     def fly(self, task: Task, m: Member, st: UAVState, t_s: float, dt_s: float) -> Commands:
@@ -256,9 +258,7 @@ class TaskFlight:
         if task.phase == "ingress" and task.role == "striker":
             assert task.target is not None
             tgt = ctx.targets[task.target]
-            d = float(np.hypot(*(st.pos_enu_m[:2] - tgt.pos[:2])))
-            if d <= spec.release_range_m:
-                self._note_arrival(task, task.target, task.wave, task.coordination, t_s, task.t_a)
+            self._note_arrival(task, st, task.target, task.wave, task.coordination, t_s, task.t_a)
             if task.t_a is not None and self.arrival is not None:
                 self.arrival.hold_speed(task, tr, st.pos_enu_m, t_s)
             if task.released or tgt.destroyed_t is not None:
